@@ -1,0 +1,87 @@
+"""Glyphs from font files (TrueType quadratic or CFF cubic) as `Outline`s in font units."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from fontTools.pens.basePen import BasePen
+from fontTools.ttLib import TTFont, TTLibError
+
+from .errors import FontError
+from .outline import Outline, line_to_cubic, quadratic_to_cubic
+
+
+class _CubicContourPen(BasePen):
+    """Collects closed contours as cubic segments; BasePen splits multi-point qCurveTo for us."""
+
+    def __init__(self, glyph_set):
+        super().__init__(glyph_set)
+        self.contours: list[list[np.ndarray]] = []
+        self._current: list[np.ndarray] = []
+        self._open_contours = 0
+
+    def _moveTo(self, pt):
+        self._current = []
+
+    def _lineTo(self, pt):
+        p0 = self._getCurrentPoint()
+        if tuple(p0) != tuple(pt):  # zero-length lines carry nothing
+            self._current.append(line_to_cubic(p0, pt))
+
+    def _qCurveToOne(self, pt1, pt2):
+        self._current.append(quadratic_to_cubic(self._getCurrentPoint(), pt1, pt2))
+
+    def _curveToOne(self, pt1, pt2, pt3):
+        self._current.append(np.array([self._getCurrentPoint(), pt1, pt2, pt3], dtype=float))
+
+    def _closePath(self):
+        if self._current:
+            start, end = self._current[0][0], self._current[-1][3]
+            if np.any(start != end):
+                self._current.append(line_to_cubic(end, start))
+            self.contours.append(self._current)
+        self._current = []
+
+    def _endPath(self):
+        self._open_contours += 1
+        self._current = []
+
+
+def open_font(path) -> TTFont:
+    path = Path(path)
+    if not path.is_file():
+        raise FontError(f"font file {str(path)!r} does not exist; pass the path of a .ttf or .otf file")
+    try:
+        return TTFont(str(path), lazy=True)
+    except (TTLibError, OSError, AssertionError, KeyError, ValueError) as exc:
+        raise FontError(f"{str(path)!r} is not a readable TrueType/OpenType font ({exc}); "
+                        "pass a .ttf or .otf file") from exc
+
+
+def family_name(font: TTFont) -> str:
+    name = font["name"].getBestFamilyName() if "name" in font else None
+    return name or "unknown"
+
+
+def load_glyph(font_path, char: str) -> Outline:
+    """The outline of `char` in `font_path`, in font units (y up)."""
+    if not isinstance(char, str) or len(char) != 1:
+        raise FontError(f"expected exactly one character, got {char!r}; one letter per object for now")
+    font = open_font(font_path)
+    try:
+        cmap = font.getBestCmap() or {}
+        glyph_name = cmap.get(ord(char))
+        if glyph_name is None:
+            raise FontError(f"the font {family_name(font)!r} has no glyph for {char!r} (U+{ord(char):04X}); "
+                            "choose another font or character")
+        glyph_set = font.getGlyphSet()
+        pen = _CubicContourPen(glyph_set)
+        glyph_set[glyph_name].draw(pen)
+    finally:
+        font.close()
+    if pen._open_contours:
+        raise FontError(f"the glyph for {char!r} has {pen._open_contours} open contour(s); fonts must close their paths")
+    if not pen.contours:
+        raise FontError(f"the glyph for {char!r} has no outline (no ink, like a space); pick a letter with ink")
+    return Outline([np.stack(c) for c in pen.contours], fill_rule="nonzero",
+                   source={"font": str(font_path), "char": char, "glyph": glyph_name})
