@@ -1,0 +1,252 @@
+"""The hierarchical mode basis (paper §3.2): per-part rigid modes, the softest whole-letter mode,
+per-part localized eigenmodes; mass-weighted Gram–Schmidt in that order; unit RMS.
+
+Modes live on the coarse mesh's degrees of freedom ([x0, y0, x1, y1, ...], canvas px) and are
+carried to any outline points by `ModalBasis.at_points`. The lumped mass has unit total, so an
+M-orthonormal mode is also a mode of unit (mass-weighted) RMS displacement.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from threadpoolctl import threadpool_limits
+
+from .eigen import ZERO_EIGENVALUE, relative_residuals, shift_scale, softest_modes
+from .errors import ModalCoreError
+from .fem import lumped_vertex_mass, rigid_fields, stiffness_matrix
+from .interpolate import interpolation_matrix
+from .mesh import Mesh, mesh_region
+from .outline import CanvasTransform, Outline, filled_region
+from .parts import Partition, partition
+
+PENALTY_FACTOR = 10.0  # μ = 10 · mean(diag K)
+RIGID_KINDS = ("move_x", "move_y", "rotate")
+NEGLIGIBLE_RESIDUAL = 1e-6  # share of a mode's energy below which it only repeats earlier modes
+
+
+@dataclass(frozen=True)
+class BasisOptions:
+    """The full model, or one of the paper's basis ablations (Table 2)."""
+
+    orthogonalize: bool = True
+    global_only: bool = False  # every mode a whole-letter eigenmode, same count
+    eigenmodes_per_part: int = 2  # 4 for the "four eigenmodes per part" ablation
+
+    def to_dict(self) -> dict:
+        return {"orthogonalize": self.orthogonalize, "global_only": self.global_only,
+                "eigenmodes_per_part": self.eigenmodes_per_part}
+
+
+@dataclass(frozen=True)
+class ModeInfo:
+    name: str  # "upper_arm.rotate", "whole.bend"
+    part: str  # a part name or "whole"
+    kind: str  # move_x, move_y, rotate, bend, flex1, flex2, ...
+    layer: str  # "rigid", "whole", "local"
+    eigenvalue: float  # NaN for the closed-form rigid modes
+    retained: float  # share of the solved mode's energy left after projection (1 without it)
+
+
+@dataclass
+class ModalBasis:
+    letter: str | None
+    outline: Outline  # canvas px
+    transform: CanvasTransform  # source units -> canvas px
+    mesh: Mesh
+    partition: Partition
+    modes: list[ModeInfo]
+    fields: np.ndarray  # (2N, n_modes) on mesh DOFs, canvas px
+    vertex_mass: np.ndarray  # (N,), unit total
+    options: BasisOptions
+    stiffness: sp.csr_matrix
+    rigid_eigenvalues: np.ndarray  # the near-zero eigenvalues of K dropped from the whole-letter layer
+    redundancy: float  # mean share of a part eigenmode's energy already in the span of earlier modes
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def n_modes(self) -> int:
+        return self.fields.shape[1]
+
+    @property
+    def mode_names(self) -> list[str]:
+        return [m.name for m in self.modes]
+
+    def mass_matrix(self) -> sp.dia_matrix:
+        return sp.diags(np.repeat(self.vertex_mass, 2))
+
+    def gram(self) -> np.ndarray:
+        """ΦᵀMΦ: the identity when orthogonalized."""
+        m = np.repeat(self.vertex_mass, 2)
+        return self.fields.T @ (m[:, None] * self.fields)
+
+    def at_points(self, points: np.ndarray) -> np.ndarray:
+        """Mode displacements at canvas points: (Q, 2, n_modes)."""
+        W = interpolation_matrix(self.mesh.vertices, self.mesh.triangles, points)
+        per_vertex = self.fields.reshape(-1, 2, self.n_modes)
+        return np.einsum("qn,ndm->qdm", W.toarray(), per_vertex) if W.shape[0] < 256 else \
+            np.stack([W @ per_vertex[:, d, :] for d in range(2)], axis=1)
+
+    def at_source_points(self, points: np.ndarray) -> np.ndarray:
+        """Mode displacements at points in source units (font/Blender), in source units per unit α."""
+        disp = self.at_points(self.transform.to_canvas(points))
+        return self.transform.vectors_from_canvas(np.moveaxis(disp, 2, 1)).transpose(0, 2, 1)
+
+    def summary(self) -> dict:
+        whole = [m for m in self.modes if m.layer == "whole"]
+        return {
+            "letter": self.letter,
+            "font": self.outline.source.get("font"),
+            "parts": self.partition.names,
+            "automatic_parts": self.partition.automatic,
+            "n_modes": self.n_modes,
+            "modes": [{"name": m.name, "kind": m.kind, "layer": m.layer,
+                       "eigenvalue": None if np.isnan(m.eigenvalue) else m.eigenvalue,
+                       "retained": m.retained} for m in self.modes],
+            "rigid_eigenvalues": self.rigid_eigenvalues.tolist(),
+            "mesh": {"vertices": self.mesh.n_vertices, "triangles": len(self.mesh.triangles),
+                     "boundary_points": self.mesh.boundary_points},
+            "redundancy": self.redundancy,
+            "whole_letter_in_rigid_span": [1.0 - m.retained for m in whole] if self.options.orthogonalize else None,
+            "options": self.options.to_dict(),
+            "timings_ms": {k: round(v * 1e3, 3) for k, v in self.timings.items()},
+        }
+
+
+def mass_weighted_gram_schmidt(raw: np.ndarray, dof_mass: np.ndarray):
+    """Project each column off the span of all columns before it (twice, for 1e-8 orthonormality).
+
+    Returns the orthonormalized columns and each column's retained energy share.
+    """
+    q = np.zeros_like(raw)
+    retained = np.zeros(raw.shape[1])
+    for j in range(raw.shape[1]):
+        v = raw[:, j] / np.sqrt(np.dot(dof_mass * raw[:, j], raw[:, j]))
+        for _ in range(2):
+            v = v - q[:, :j] @ (q[:, :j].T @ (dof_mass * v))
+        norm2 = float(np.dot(dof_mass * v, v))
+        retained[j] = norm2
+        q[:, j] = v / np.sqrt(norm2) if norm2 > 0 else 0.0
+    return q, retained
+
+
+def _mesh_components(mesh: Mesh) -> int:
+    t = mesh.triangles
+    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    adj = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(mesh.n_vertices,) * 2)
+    return connected_components(adj, directed=False)[0]
+
+
+def _nonrigid(values, vectors, scale):
+    keep = values > ZERO_EIGENVALUE * scale
+    return values[keep], vectors[:, keep]
+
+
+def _rigid_modes(vertices, vertex_mass, weights) -> np.ndarray:
+    """Per part: x, y, and rotation about the part's (weighted) centroid, times w_r."""
+    cols = []
+    for w in weights:
+        centroid = (w * vertex_mass) @ vertices / (w * vertex_mass).sum()
+        cols.append(rigid_fields(vertices, centroid) * np.repeat(w, 2)[:, None])
+    return np.hstack(cols)
+
+
+def compute_basis(outline: Outline, letter: str | None = None, options: BasisOptions = BasisOptions()) -> ModalBasis:
+    """The letter's hierarchical basis from its outline in source units (font or Blender)."""
+    # The products here are small; threaded BLAS wakes its pool for each and costs more than it
+    # saves (measured on 2 cores: 45 ms per letter single-threaded, 100-130 ms threaded).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _compute_basis(outline, letter, options)
+
+
+def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) -> ModalBasis:
+    timings = {}
+    clock = time.perf_counter()
+
+    def lap(stage):
+        nonlocal clock
+        now = time.perf_counter()
+        timings[stage] = now - clock
+        clock = now
+
+    transform = outline.canvas_transform()
+    canvas = outline.transformed(transform)
+    region = filled_region(canvas)
+    lap("outline")
+    mesh = mesh_region(region)
+    lap("mesh")
+    V = mesh.vertices
+    K = stiffness_matrix(V, mesh.triangles)
+    vertex_mass = lumped_vertex_mass(V, mesh.triangles)
+    dof_mass = np.repeat(vertex_mass, 2)
+    M = sp.diags(dof_mass)
+    scale = shift_scale(K, M)
+    lap("fem")
+    parts = partition(region, mesh, letter)
+    lap("parts")
+
+    n_parts, n_eig = parts.n_parts, options.eigenmodes_per_part
+    n_rigid_global = 3 * _mesh_components(mesh)
+    n_whole = 1 + (3 + n_eig) * n_parts if options.global_only else 1
+    values, vectors = softest_modes(K, M, n_rigid_global + n_whole + 2, scale)
+    if values[n_rigid_global - 1] > ZERO_EIGENVALUE * scale or values[n_rigid_global] <= ZERO_EIGENVALUE * scale:
+        raise ModalCoreError(f"the glyph's stiffness has an unexpected number of zero-energy modes "
+                             f"(expected {n_rigid_global}); the mesh may be degenerate")
+    rigid_eigenvalues = values[:n_rigid_global]
+    whole_values, whole_vectors = values[n_rigid_global:][:n_whole], vectors[:, n_rigid_global:][:, :n_whole]
+    lap("whole_eigen")
+
+    infos, columns = [], []
+    if options.global_only:
+        for i in range(n_whole):
+            infos.append(("whole", f"bend{i + 1}", "whole", whole_values[i]))
+        columns.append(whole_vectors)
+    else:
+        rigid = _rigid_modes(V, vertex_mass, parts.weights)
+        for name in parts.names:
+            infos += [(name, kind, "rigid", np.nan) for kind in RIGID_KINDS]
+        infos.append(("whole", "bend", "whole", whole_values[0]))
+        columns += [rigid, whole_vectors[:, :1]]
+        mu = PENALTY_FACTOR * K.diagonal().mean()
+        for r, name in enumerate(parts.names):
+            pinned = K + sp.diags(mu * np.repeat(1.0 - parts.weights[r], 2))
+            lv, lvec = _nonrigid(*softest_modes(pinned, M, n_eig + n_rigid_global + 2, scale), scale)
+            lv, lvec = lv[:n_eig], lvec[:, :n_eig]
+            if lvec.shape[1] < n_eig:
+                raise ModalCoreError(f"part {name!r} is too small to carry {n_eig} eigenmodes; "
+                                     "the glyph's mesh has too few vertices there")
+            columns.append(lvec)
+            infos += [(name, f"flex{i + 1}", "local", lv[i]) for i in range(n_eig)]
+    lap("part_eigen")
+
+    raw = np.hstack(columns)
+    ortho, retained = mass_weighted_gram_schmidt(raw, dof_mass)
+    layers = [layer for _, _, layer, _ in infos]
+    local = [i for i, layer in enumerate(layers) if layer == "local"]
+    redundancy = float(np.mean(1.0 - retained[local])) if local else float("nan")
+    if np.any(retained < NEGLIGIBLE_RESIDUAL):
+        bad = infos[int(np.argmin(retained))]
+        raise ModalCoreError(f"mode {bad[0]}.{bad[1]} only repeats earlier modes; the part is too small "
+                             "or the glyph too thin for its basis")
+    if options.orthogonalize:
+        fields = ortho
+    else:
+        fields = raw / np.sqrt(np.einsum("im,i,im->m", raw, dof_mass, raw))
+        retained = np.ones_like(retained)
+    lap("orthogonalize")
+
+    modes = [ModeInfo(f"{part}.{kind}", part, kind, layer, float(lam), float(kept))
+             for (part, kind, layer, lam), kept in zip(infos, retained)]
+    return ModalBasis(letter, canvas, transform, mesh, parts, modes, fields, vertex_mass, options,
+                      K, rigid_eigenvalues, redundancy, timings)
+
+
+def eigen_residuals(basis: ModalBasis) -> np.ndarray:
+    """Residuals of the solved whole-letter eigenpairs (a check, not part of the pipeline)."""
+    M = basis.mass_matrix()
+    values, vectors = softest_modes(basis.stiffness, M, 6, shift_scale(basis.stiffness, M))
+    return relative_residuals(basis.stiffness, M, values, vectors)

@@ -1,0 +1,74 @@
+"""A pruned medial axis of the ink, as a graph, from the Voronoi diagram of its boundary.
+
+Voronoi vertices of densely sampled boundary points that fall inside the ink approximate the
+medial axis. A ridge is kept only where its two generating boundary samples are far apart along
+the boundary compared with their straight-line distance (or lie on different rings): that is
+the signature of the two sides of a stroke, while neighbouring samples on one smooth side (noise,
+corners, serif tips) are close along the boundary too and get pruned.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import shapely
+from scipy.spatial import Voronoi
+
+from .mesh import region_rings, resample_ring
+
+SAMPLE_SPACING = 2.0  # px between boundary samples on the 320 px canvas
+PRUNE_RATIO = 2.5  # keep ridges whose generators are ≥ this many chords apart along the boundary
+
+
+@dataclass
+class MedialAxis:
+    nodes: np.ndarray  # (A, 2) axis points
+    radius: np.ndarray  # (A,) distance to the boundary (half the local stroke width)
+    graph: sp.csr_matrix  # (A, A) symmetric, edge weight = Euclidean length
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+
+def boundary_samples(region, spacing: float = SAMPLE_SPACING):
+    """Samples along every ring with their ring id and arc-length position."""
+    points, ring_id, arc, ring_length = [], [], [], []
+    for k, ring in enumerate(region_rings(region)):
+        length = np.linalg.norm(np.diff(np.vstack([ring, ring[:1]]), axis=0), axis=1).sum()
+        n = max(int(np.ceil(length / spacing)), 8)
+        points.append(resample_ring(ring, n))
+        ring_id.append(np.full(n, k))
+        arc.append(np.arange(n) * length / n)
+        ring_length.append(length)
+    return np.vstack(points), np.concatenate(ring_id), np.concatenate(arc), np.asarray(ring_length)
+
+
+def medial_axis(region, spacing: float = SAMPLE_SPACING, prune_ratio: float = PRUNE_RATIO) -> MedialAxis:
+    points, ring_id, arc, ring_length = boundary_samples(region, spacing)
+    vor = Voronoi(points)
+    ridge_points = vor.ridge_points
+    ridge_vertices = np.asarray(vor.ridge_vertices)
+    finite = np.all(ridge_vertices >= 0, axis=1)
+    ridge_points, ridge_vertices = ridge_points[finite], ridge_vertices[finite]
+
+    a, b = ridge_points[:, 0], ridge_points[:, 1]
+    chord = np.linalg.norm(points[a] - points[b], axis=1)
+    same_ring = ring_id[a] == ring_id[b]
+    along = np.abs(arc[a] - arc[b])
+    along = np.where(same_ring, np.minimum(along, ring_length[ring_id[a]] - along), np.inf)
+    keep = along > prune_ratio * np.maximum(chord, 1e-12)
+
+    inside = shapely.contains_xy(region, vor.vertices[:, 0], vor.vertices[:, 1])
+    keep &= inside[ridge_vertices[:, 0]] & inside[ridge_vertices[:, 1]]
+    edges = ridge_vertices[keep]
+    used, edges = np.unique(edges, return_inverse=True)
+    edges = edges.reshape(-1, 2)
+    nodes = vor.vertices[used]
+    lengths = np.linalg.norm(nodes[edges[:, 0]] - nodes[edges[:, 1]], axis=1)
+    n = len(nodes)
+    graph = sp.coo_matrix((np.concatenate([lengths, lengths]) + 1e-12,
+                           (np.concatenate([edges[:, 0], edges[:, 1]]), np.concatenate([edges[:, 1], edges[:, 0]]))),
+                          shape=(n, n)).tocsr()
+    radius = shapely.distance(region.boundary, shapely.points(nodes)) if n else np.zeros(0)
+    return MedialAxis(nodes, np.asarray(radius), graph)

@@ -1,0 +1,149 @@
+"""Articulation parts: the per-alphabet table, realized on a glyph through its medial axis.
+
+Seeds from the table (glyph-box coordinates) snap to the medial axis; the axis is partitioned by
+growing out from the seeds along the axis (multi-source shortest paths); every mesh vertex and
+outline point takes the label of its nearest axis point. A character outside the table gets
+2–4 parts from its axis (farthest-point seeds, so branch tips), with a warning.
+"""
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
+
+from .medial_axis import MedialAxis, medial_axis
+from .mesh import Mesh
+
+MIN_AUTO_PARTS, MAX_AUTO_PARTS = 2, 4
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    name: str
+    seed: tuple[float, float]  # (u, v) in the ink's box: u from the left, v up from the bottom
+    joint_band: float  # width of the smooth weight transition, as a fraction of glyph height
+
+
+@lru_cache(maxsize=1)
+def part_table() -> dict[str, tuple[PartSpec, ...]]:
+    data = json.loads(resources.files(__package__).joinpath("data/parts.json").read_text())
+    return {letter: tuple(PartSpec(p["name"], tuple(p["seed"]), float(p["joint_band"])) for p in parts)
+            for letter, parts in data["letters"].items()}
+
+
+@dataclass
+class Partition:
+    names: list[str]
+    axis: MedialAxis
+    axis_labels: np.ndarray  # (A,) part of every axis node
+    seeds: np.ndarray  # (P, 2) snapped seed positions on the canvas
+    vertex_labels: np.ndarray  # (N,) part of every mesh vertex
+    weights: np.ndarray  # (P, N) w_r on mesh vertices: 1 inside, 0 outside, smooth across a joint band
+    automatic: bool
+
+    @property
+    def n_parts(self) -> int:
+        return len(self.names)
+
+    def label_points(self, points: np.ndarray) -> np.ndarray:
+        """Part of arbitrary canvas points: the label of the nearest axis point."""
+        _, nearest = cKDTree(self.axis.nodes).query(np.asarray(points, float).reshape(-1, 2))
+        return self.axis_labels[nearest]
+
+
+def _seed_positions(specs, bounds) -> np.ndarray:
+    x0, y0, x1, y1 = bounds
+    uv = np.array([s.seed for s in specs], float)
+    return np.column_stack([x0 + uv[:, 0] * (x1 - x0), y1 - uv[:, 1] * (y1 - y0)])  # canvas y points down
+
+
+def _snap_distinct(axis: MedialAxis, positions: np.ndarray) -> np.ndarray:
+    """Nearest axis node per seed, never the same node for two seeds."""
+    tree = cKDTree(axis.nodes)
+    k = min(len(axis), len(positions) + 1)
+    _, order = tree.query(positions, k=k)
+    order = np.asarray(order).reshape(len(positions), k)
+    chosen: list[int] = []
+    for candidates in order:
+        chosen.append(next(int(c) for c in candidates if c not in chosen))
+    return np.asarray(chosen)
+
+
+def _grow(axis: MedialAxis, seed_nodes: np.ndarray) -> np.ndarray:
+    """Label every axis node by its nearest seed along the axis; other axis components by proximity."""
+    dist, _, sources = dijkstra(axis.graph, directed=False, indices=seed_nodes,
+                                return_predecessors=True, min_only=True)
+    part_of_seed = np.full(len(axis), -1)
+    part_of_seed[seed_nodes] = np.arange(len(seed_nodes))
+    labels = np.full(len(axis), -1)
+    reached = np.isfinite(dist)
+    labels[reached] = part_of_seed[sources[reached]]
+    if not reached.all():
+        _, nearest = cKDTree(axis.nodes[reached]).query(axis.nodes[~reached])
+        labels[~reached] = labels[reached][nearest]
+    return labels
+
+
+def _automatic_seeds(axis: MedialAxis) -> np.ndarray:
+    """Farthest-point seeds along the axis: the tips of its branches, 2 to 4 of them."""
+    degree = np.diff(axis.graph.indptr)
+    n_parts = int(np.clip((degree == 1).sum(), MIN_AUTO_PARTS, MAX_AUTO_PARTS))
+    n_parts = min(n_parts, len(axis))
+    far = 1e9  # axis components not connected count as very far, so each gets a seed early
+    start = int(np.argmin(axis.nodes[:, 1] * 1e6 + axis.nodes[:, 0]))  # topmost, then leftmost
+    d = dijkstra(axis.graph, directed=False, indices=start)
+    seeds = [int(np.argmax(np.where(np.isfinite(d), d, far)))]
+    nearest = np.full(len(axis), np.inf)
+    while len(seeds) < n_parts:
+        d = dijkstra(axis.graph, directed=False, indices=seeds[-1])
+        nearest = np.minimum(nearest, np.where(np.isfinite(d), d, far))
+        nearest[seeds] = -1.0
+        seeds.append(int(np.argmax(nearest)))
+    return np.asarray(seeds)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def joint_weights(vertices: np.ndarray, labels: np.ndarray, bands: list[float], glyph_height: float) -> np.ndarray:
+    """w_r per part: the hard indicator, or a smoothstep of the signed distance to the part's edge."""
+    weights = np.zeros((len(bands), len(vertices)))
+    for r, band in enumerate(bands):
+        inside = labels == r
+        if band <= 0 or inside.all():
+            weights[r] = inside
+            continue
+        d_in = cKDTree(vertices[~inside]).query(vertices[inside])[0]
+        d_out = cKDTree(vertices[inside]).query(vertices[~inside])[0]
+        signed = np.zeros(len(vertices))
+        signed[inside], signed[~inside] = d_in, -d_out
+        weights[r] = _smoothstep(0.5 + signed / (band * glyph_height))
+    return weights
+
+
+def partition(region, mesh: Mesh, letter: str | None) -> Partition:
+    axis = medial_axis(region)
+    specs = part_table().get(letter) if letter else None
+    if specs:
+        seed_nodes = _snap_distinct(axis, _seed_positions(specs, region.bounds))
+        names, bands = [s.name for s in specs], [s.joint_band for s in specs]
+    else:
+        warnings.warn(f"{letter!r} has no entry in the part table (uppercase A–Z only); "
+                      "parts were found automatically from the medial axis", stacklevel=2)
+        seed_nodes = _automatic_seeds(axis)
+        names = [f"part{i + 1}" for i in range(len(seed_nodes))]
+        bands = [0.0] * len(seed_nodes)
+    axis_labels = _grow(axis, seed_nodes)
+    vertex_labels = axis_labels[cKDTree(axis.nodes).query(mesh.vertices)[1]]
+    height = region.bounds[3] - region.bounds[1]
+    weights = joint_weights(mesh.vertices, vertex_labels, bands, height)
+    return Partition(names, axis, axis_labels, axis.nodes[seed_nodes], vertex_labels, weights,
+                     automatic=not specs)
