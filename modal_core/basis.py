@@ -60,11 +60,13 @@ class ModalBasis:
     partition: Partition
     modes: list[ModeInfo]
     fields: np.ndarray  # (2N, n_modes) on mesh DOFs, canvas px
+    solved_fields: np.ndarray  # (2N, n_modes) as solved (closed form / eigensolver), unit RMS, not orthogonalized
     vertex_mass: np.ndarray  # (N,), unit total
     options: BasisOptions
     stiffness: sp.csr_matrix
     rigid_eigenvalues: np.ndarray  # the near-zero eigenvalues of K dropped from the whole-letter layer
     redundancy: float  # mean share of a part eigenmode's energy already in the span of earlier modes
+    eigen_residual: float  # largest relative residual of any eigenpair used
     timings: dict = field(default_factory=dict)
 
     @property
@@ -110,6 +112,7 @@ class ModalBasis:
             "mesh": {"vertices": self.mesh.n_vertices, "triangles": len(self.mesh.triangles),
                      "boundary_points": self.mesh.boundary_points},
             "redundancy": self.redundancy,
+            "eigen_residual": self.eigen_residual,
             "whole_letter_in_rigid_span": [1.0 - m.retained for m in whole] if self.options.orthogonalize else None,
             "options": self.options.to_dict(),
             "timings_ms": {k: round(v * 1e3, 3) for k, v in self.timings.items()},
@@ -193,6 +196,7 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
     n_rigid_global = 3 * _mesh_components(mesh)
     n_whole = 1 + (3 + n_eig) * n_parts if options.global_only else 1
     values, vectors = softest_modes(K, M, n_rigid_global + n_whole + 2, scale)
+    residual = float(relative_residuals(K, M, values, vectors)[n_rigid_global:].max())
     if values[n_rigid_global - 1] > ZERO_EIGENVALUE * scale or values[n_rigid_global] <= ZERO_EIGENVALUE * scale:
         raise ModalCoreError(f"the glyph's stiffness has an unexpected number of zero-energy modes "
                              f"(expected {n_rigid_global}); the mesh may be degenerate")
@@ -214,8 +218,12 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
         mu = PENALTY_FACTOR * K.diagonal().mean()
         for r, name in enumerate(parts.names):
             pinned = K + sp.diags(mu * np.repeat(1.0 - parts.weights[r], 2))
-            lv, lvec = _nonrigid(*softest_modes(pinned, M, n_eig + n_rigid_global + 2, scale), scale)
+            # pinned, a part has no zero modes unless a whole mesh component lies inside it
+            lv, lvec = _nonrigid(*softest_modes(pinned, M, n_eig + 1, scale), scale)
+            if lvec.shape[1] < n_eig:
+                lv, lvec = _nonrigid(*softest_modes(pinned, M, n_eig + n_rigid_global + 1, scale), scale)
             lv, lvec = lv[:n_eig], lvec[:, :n_eig]
+            residual = max(residual, float(relative_residuals(pinned, M, lv, lvec).max(initial=0.0)))
             if lvec.shape[1] < n_eig:
                 raise ModalCoreError(f"part {name!r} is too small to carry {n_eig} eigenmodes; "
                                      "the glyph's mesh has too few vertices there")
@@ -232,21 +240,15 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
         bad = infos[int(np.argmin(retained))]
         raise ModalCoreError(f"mode {bad[0]}.{bad[1]} only repeats earlier modes; the part is too small "
                              "or the glyph too thin for its basis")
+    solved = raw / np.sqrt(np.einsum("im,i,im->m", raw, dof_mass, raw))
     if options.orthogonalize:
         fields = ortho
     else:
-        fields = raw / np.sqrt(np.einsum("im,i,im->m", raw, dof_mass, raw))
+        fields = solved
         retained = np.ones_like(retained)
     lap("orthogonalize")
 
     modes = [ModeInfo(f"{part}.{kind}", part, kind, layer, float(lam), float(kept))
              for (part, kind, layer, lam), kept in zip(infos, retained)]
-    return ModalBasis(letter, canvas, transform, mesh, parts, modes, fields, vertex_mass, options,
-                      K, rigid_eigenvalues, redundancy, timings)
-
-
-def eigen_residuals(basis: ModalBasis) -> np.ndarray:
-    """Residuals of the solved whole-letter eigenpairs (a check, not part of the pipeline)."""
-    M = basis.mass_matrix()
-    values, vectors = softest_modes(basis.stiffness, M, 6, shift_scale(basis.stiffness, M))
-    return relative_residuals(basis.stiffness, M, values, vectors)
+    return ModalBasis(letter, canvas, transform, mesh, parts, modes, fields, solved, vertex_mass, options,
+                      K, rigid_eigenvalues, redundancy, residual, timings)

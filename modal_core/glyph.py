@@ -1,6 +1,7 @@
 """Glyphs from font files (TrueType quadratic or CFF cubic) as `Outline`s in font units."""
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,10 @@ from fontTools.ttLib import TTFont, TTLibError
 
 from .errors import FontError
 from .outline import Outline, line_to_cubic, quadratic_to_cubic
+
+
+# Some openly licensed fonts carry a zero 'created' date; fontTools logs it on every read.
+logging.getLogger("fontTools.ttLib.tables._h_e_a_d").setLevel(logging.ERROR)
 
 
 class _CubicContourPen(BasePen):

@@ -13,12 +13,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import shapely
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Voronoi
 
+from .errors import OutlineError
 from .mesh import region_rings, resample_ring
 
 SAMPLE_SPACING = 2.0  # px between boundary samples on the 320 px canvas
 PRUNE_RATIO = 2.5  # keep ridges whose generators are ≥ this many chords apart along the boundary
+MIN_AXIS_NODES = 8
 
 
 @dataclass
@@ -44,8 +47,17 @@ def boundary_samples(region, spacing: float = SAMPLE_SPACING):
     return np.vstack(points), np.concatenate(ring_id), np.concatenate(arc), np.asarray(ring_length)
 
 
-def medial_axis(region, spacing: float = SAMPLE_SPACING, prune_ratio: float = PRUNE_RATIO) -> MedialAxis:
+def medial_axis(region, spacing: float = SAMPLE_SPACING) -> MedialAxis:
+    """The pruned axis; blob-like shapes (a disc, a pentagon) prune to nothing, so prune less."""
     points, ring_id, arc, ring_length = boundary_samples(region, spacing)
+    for prune_ratio in (PRUNE_RATIO, 1.5, 1.0):
+        axis = _voronoi_axis(region, points, ring_id, arc, ring_length, prune_ratio)
+        if len(axis) >= MIN_AXIS_NODES:
+            return axis
+    raise OutlineError("the glyph is too small or thin to find its medial axis; use a larger letter")
+
+
+def _voronoi_axis(region, points, ring_id, arc, ring_length, prune_ratio) -> MedialAxis:
     vor = Voronoi(points)
     ridge_points = vor.ridge_points
     ridge_vertices = np.asarray(vor.ridge_vertices)
@@ -71,4 +83,19 @@ def medial_axis(region, spacing: float = SAMPLE_SPACING, prune_ratio: float = PR
                            (np.concatenate([edges[:, 0], edges[:, 1]]), np.concatenate([edges[:, 1], edges[:, 0]]))),
                           shape=(n, n)).tocsr()
     radius = shapely.distance(region.boundary, shapely.points(nodes)) if n else np.zeros(0)
-    return MedialAxis(nodes, np.asarray(radius), graph)
+    return _drop_fragments(MedialAxis(nodes, np.asarray(radius), graph))
+
+
+def _drop_fragments(axis: MedialAxis) -> MedialAxis:
+    """Remove axis pieces shorter than a stroke width: pruning leftovers, not strokes."""
+    n_comp, comp = connected_components(axis.graph, directed=False)
+    if n_comp == 1:
+        return axis
+    if n_comp == 0:
+        return axis
+    edge_length = np.bincount(comp, weights=np.asarray(axis.graph.sum(axis=1)).ravel() / 2, minlength=n_comp)
+    keep = edge_length[comp] >= 2.0 * np.median(axis.radius)
+    if not keep.any():
+        keep = comp == np.argmax(edge_length)
+    index = np.flatnonzero(keep)
+    return MedialAxis(axis.nodes[index], axis.radius[index], axis.graph[index][:, index].tocsr())

@@ -17,7 +17,7 @@ from scipy.ndimage import gaussian_filter1d
 from shapely.geometry import Polygon
 
 from .errors import OutlineError
-from .outline import polygons_of
+from .outline import polygons_of, touching_point
 
 BOUNDARY_POINTS = 48
 SMOOTHING_SIGMA = 0.6  # in boundary samples; rounds corners without pulling thin strokes apart
@@ -91,7 +91,7 @@ def _coarse_region(rings: list[np.ndarray], region):
             return None
         built.append(Polygon(ext.exterior.coords, [h.exterior.coords for h in inner]))
     coarse = shapely.MultiPolygon(built) if len(built) > 1 else built[0]
-    return coarse if coarse.is_valid else None
+    return coarse if coarse.is_valid and touching_point(coarse) is None else None
 
 
 def mesh_region(region, n_points: int = BOUNDARY_POINTS, triangles_per_mesh: int = TRIANGLES_PER_MESH) -> Mesh:

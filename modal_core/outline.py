@@ -206,7 +206,25 @@ def filled_region(outline: Outline, pieces_per_segment: int = 16):
     if not region.is_valid:
         raise OutlineError(
             f"the outline touches itself ({shapely.is_valid_reason(region)}); separate the touching contours")
+    _reject_touching_rings(region)
     return region
+
+
+def touching_point(region):
+    """Where two rings of the ink meet (they pinch a mesh to nothing there), or None."""
+    rings = [ring for poly in polygons_of(region) for ring in [poly.exterior, *poly.interiors]]
+    for i in range(len(rings)):
+        for j in range(i + 1, len(rings)):
+            if rings[i].intersects(rings[j]):
+                return rings[i].intersection(rings[j]).representative_point().coords[0]
+    return None
+
+
+def _reject_touching_rings(region) -> None:
+    point = touching_point(region)
+    if point is not None:
+        raise OutlineError(f"the outline touches itself near ({point[0]:.4g}, {point[1]:.4g}); "
+                           "move the contours apart or merge them")
 
 
 def polygons_of(region) -> list[Polygon]:

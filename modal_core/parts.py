@@ -17,10 +17,13 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from .errors import ModalCoreError
 from .medial_axis import MedialAxis, medial_axis
 from .mesh import Mesh
 
 MIN_AUTO_PARTS, MAX_AUTO_PARTS = 2, 4
+AUTOMATIC_JOINT_BAND = 0.06
+MIN_PART_VERTICES = 6  # a part needs room for its two eigenmodes
 
 
 @dataclass(frozen=True)
@@ -90,10 +93,14 @@ def _grow(axis: MedialAxis, seed_nodes: np.ndarray) -> np.ndarray:
     return labels
 
 
-def _automatic_seeds(axis: MedialAxis) -> np.ndarray:
-    """Farthest-point seeds along the axis: the tips of its branches, 2 to 4 of them."""
+def automatic_part_count(axis: MedialAxis) -> int:
+    """One part per branch tip of the axis, 2 to 4."""
     degree = np.diff(axis.graph.indptr)
-    n_parts = int(np.clip((degree == 1).sum(), MIN_AUTO_PARTS, MAX_AUTO_PARTS))
+    return int(np.clip((degree == 1).sum(), MIN_AUTO_PARTS, MAX_AUTO_PARTS))
+
+
+def _automatic_seeds(axis: MedialAxis, n_parts: int) -> np.ndarray:
+    """Farthest-point seeds along the axis: the tips of its branches."""
     n_parts = min(n_parts, len(axis))
     far = 1e9  # axis components not connected count as very far, so each gets a seed early
     start = int(np.argmin(axis.nodes[:, 1] * 1e6 + axis.nodes[:, 0]))  # topmost, then leftmost
@@ -131,19 +138,30 @@ def joint_weights(vertices: np.ndarray, labels: np.ndarray, bands: list[float], 
 
 def partition(region, mesh: Mesh, letter: str | None) -> Partition:
     axis = medial_axis(region)
+    nearest_axis_node = cKDTree(axis.nodes).query(mesh.vertices)[1]
+    height = region.bounds[3] - region.bounds[1]
     specs = part_table().get(letter) if letter else None
     if specs:
         seed_nodes = _snap_distinct(axis, _seed_positions(specs, region.bounds))
+        axis_labels = _grow(axis, seed_nodes)
+        vertex_labels = axis_labels[nearest_axis_node]
         names, bands = [s.name for s in specs], [s.joint_band for s in specs]
+        counts = np.bincount(vertex_labels, minlength=len(specs))
+        if counts.min() < MIN_PART_VERTICES:
+            raise ModalCoreError(f"part {names[int(np.argmin(counts))]!r} of {letter!r} covers almost none of "
+                                 "this glyph; the typeface's form is far from the part table's")
     else:
         warnings.warn(f"{letter!r} has no entry in the part table (uppercase A–Z only); "
                       "parts were found automatically from the medial axis", stacklevel=2)
-        seed_nodes = _automatic_seeds(axis)
+        # fewer parts until each covers a real piece of the glyph (a short branch may hold none)
+        for n_parts in range(automatic_part_count(axis), 0, -1):
+            seed_nodes = _automatic_seeds(axis, n_parts)
+            axis_labels = _grow(axis, seed_nodes)
+            vertex_labels = axis_labels[nearest_axis_node]
+            if np.bincount(vertex_labels, minlength=n_parts).min() >= MIN_PART_VERTICES:
+                break
         names = [f"part{i + 1}" for i in range(len(seed_nodes))]
-        bands = [0.0] * len(seed_nodes)
-    axis_labels = _grow(axis, seed_nodes)
-    vertex_labels = axis_labels[cKDTree(axis.nodes).query(mesh.vertices)[1]]
-    height = region.bounds[3] - region.bounds[1]
+        bands = [AUTOMATIC_JOINT_BAND] * len(seed_nodes)
     weights = joint_weights(mesh.vertices, vertex_labels, bands, height)
     return Partition(names, axis, axis_labels, axis.nodes[seed_nodes], vertex_labels, weights,
                      automatic=not specs)

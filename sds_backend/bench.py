@@ -1,0 +1,238 @@
+"""Benchmarks of the torch backend: `python -m sds_backend.bench raster [--device cpu|cuda] [--json]`.
+
+`raster` times forward + backward of `sds_backend.raster.coverage` on 16 frames of a real glyph at
+320 × 320 against a simple soft rasterizer (sigmoid of the signed distance from every pixel to every
+piece, the usual stand-in when diffvg will not build), in the same run, on the same frames.
+Prints a table and then the same numbers as JSON (`--json`: the JSON alone).
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import gc
+import json
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from modal_core import load_glyph
+from sds_backend.raster import PIECES_PER_SEGMENT, Topology, coverage, flatten_cubics, frames_from_outlines
+
+FONTS_DIR = Path(__file__).resolve().parent.parent / "modal_core" / "fonts"
+SYSTEM_FONT = Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")
+
+
+def default_font_path() -> Path:
+    """The bundled bank's first face (modal_core/fonts/bank.json) if the bank is there, else DejaVu Sans."""
+    bank = FONTS_DIR / "bank.json"
+    if bank.is_file():
+        entries = json.loads(bank.read_text())
+        if entries and (FONTS_DIR / entries[0]["file"]).is_file():
+            return FONTS_DIR / entries[0]["file"]
+    return SYSTEM_FONT
+
+
+# -- the baseline ---------------------------------------------------------------------------------
+
+def soft_coverage(frames: torch.Tensor, topology: Topology, height: int, width: int, *,
+                  pieces_per_segment: int = PIECES_PER_SEGMENT, softness_px: float = 0.5,
+                  pixels_per_chunk: int = 512) -> torch.Tensor:
+    """Baseline: `sigmoid(signed distance / softness)` from every pixel centre to every piece.
+
+    The sign is the nonzero winding number's, the distance the minimum over all pieces. The search
+    over pieces runs without autograd, chunk by chunk of pixels; the distance is then recomputed
+    with autograd to the nearest piece only. That is the gradient of the minimum exactly, at a
+    fraction of the memory and time of differentiating through the whole [F, pixels, pieces] search.
+    """
+    del topology  # a distance field only needs the pieces
+    pieces = flatten_cubics(frames, pieces_per_segment)
+    ys, xs = torch.meshgrid(torch.arange(height, dtype=frames.dtype, device=frames.device) + 0.5,
+                            torch.arange(width, dtype=frames.dtype, device=frames.device) + 0.5, indexing="ij")
+    centres = torch.stack([xs.reshape(-1), ys.reshape(-1)], dim=1)
+    with torch.no_grad():
+        nearest, inside = zip(*(_nearest_piece_and_inside(pieces, centres[i:i + pixels_per_chunk])
+                                for i in range(0, centres.shape[0], pixels_per_chunk)))
+    nearest, inside = torch.cat(nearest, dim=1), torch.cat(inside, dim=1)  # [F, pixels]
+    a, b = (torch.gather(pieces[:, :, end], 1, nearest[..., None].expand(-1, -1, 2)) for end in (0, 1))
+    ab, ap = b - a, centres[None] - a
+    t = ((ap * ab).sum(-1) / (ab * ab).sum(-1).clamp(min=1e-12)).clamp(0, 1)
+    distance = (ap - t[..., None] * ab).square().sum(-1).clamp(min=1e-12).sqrt()
+    signed = torch.where(inside, distance, -distance)
+    return torch.sigmoid(signed / softness_px).view(frames.shape[0], height, width)
+
+
+def _nearest_piece_and_inside(pieces: torch.Tensor, centres: torch.Tensor):
+    """Index of the nearest piece and nonzero-winding insideness, `[F, P]` each, for centres `[P, 2]`."""
+    ax, ay = pieces[:, None, :, 0, 0], pieces[:, None, :, 0, 1]  # [F, 1, E]
+    abx, aby = pieces[:, None, :, 1, 0] - ax, pieces[:, None, :, 1, 1] - ay
+    px, py = centres[None, :, None, 0], centres[None, :, None, 1]  # [1, P, 1]
+    apx, apy = px - ax, py - ay
+    t = ((apx * abx + apy * aby) / (abx * abx + aby * aby).clamp(min=1e-12)).clamp(0, 1)
+    nearest = ((apx - t * abx).square() + (apy - t * aby).square()).argmin(dim=2)
+    side = abx * apy - apx * aby
+    upward = (ay <= py) & (ay + aby > py) & (side > 0)
+    downward = (ay > py) & (ay + aby <= py) & (side < 0)
+    return nearest, upward.sum(2) != downward.sum(2)
+
+
+# -- measuring ------------------------------------------------------------------------------------
+
+def wobbling_frames(font_path: Path, char: str, num_frames: int, dtype, device):
+    """`num_frames` frames of `char` on the 320 px canvas, each bent by a different smooth wave."""
+    outline = load_glyph(font_path, char)
+    outline = outline.transformed(outline.canvas_transform())
+    frames, topology = frames_from_outlines([outline], dtype=torch.float64)
+    phase = torch.linspace(0, 2 * np.pi, num_frames + 1, dtype=torch.float64)[:-1, None, None, None]
+    x, y = frames[..., 0:1], frames[..., 1:2]
+    wave = torch.cat([4 * torch.sin(y / 40 + phase), 3 * torch.cos(x / 50 + 2 * phase)], dim=-1)
+    return (frames + wave).to(dtype=dtype, device=device).contiguous(), topology
+
+
+def _synchronize(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _step(render, frames, target):
+    """One forward + backward: the work a renderer does per optimisation step."""
+    frames = frames.detach().requires_grad_(True)
+    loss = (render(frames) - target).square().mean()
+    loss.backward()
+    return frames.grad
+
+
+def time_step(render, frames, target, repeats: int, warmup: int) -> list[float]:
+    device = frames.device
+    for _ in range(warmup):
+        _step(render, frames, target)
+    _synchronize(device)
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        _step(render, frames, target)
+        _synchronize(device)
+        seconds.append(time.perf_counter() - start)
+    return seconds
+
+
+def peak_memory_mb(render, frames, target) -> float | None:
+    """Peak memory of one forward + backward above what was in use before it, in MB.
+
+    CUDA: the caching allocator's peak. CPU (Linux): the process's resident high-water mark after
+    handing freed memory back to the system (`malloc_trim`) and resetting the mark (clear_refs).
+    Elsewhere: None.
+    """
+    device = frames.device
+    gc.collect()
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+        torch.cuda.reset_peak_memory_stats(device)
+        before = torch.cuda.memory_allocated(device)
+        _step(render, frames, target)
+        torch.cuda.synchronize(device)
+        return (torch.cuda.max_memory_allocated(device) - before) / 2 ** 20
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        return None
+    before = _proc_status_kb("VmRSS")
+    _step(render, frames, target)
+    return (_proc_status_kb("VmHWM") - before) / 1024
+
+
+def _proc_status_kb(field: str) -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1])
+    raise OSError(f"/proc/self/status has no {field}")
+
+
+def device_name(device: torch.device) -> str:
+    if device.type == "cuda":
+        return torch.cuda.get_device_name(device)
+    model = platform.processor()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        model = next((line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                      if line.startswith("model name")), model)
+    return f"{model or 'CPU'}, {torch.get_num_threads()} threads"
+
+
+def bench_raster(args) -> dict:
+    device = torch.device(args.device)
+    frames, topology = wobbling_frames(Path(args.font) if args.font else default_font_path(), args.glyph,
+                                       args.frames, torch.float32, device)
+    size = args.size
+    target = torch.rand(args.frames, size, size, generator=torch.Generator().manual_seed(0)).to(device)
+    renderers = {
+        "area coverage (ours)": (lambda f: coverage(f, topology, size, size), args.repeats, 2),
+        "soft SDF baseline": (lambda f: soft_coverage(f, topology, size, size), args.baseline_repeats, 0),
+    }
+    with torch.no_grad():
+        agreement = float((renderers["area coverage (ours)"][0](frames)
+                           - renderers["soft SDF baseline"][0](frames)).abs().mean())
+    rows = []
+    for name, (render, repeats, warmup) in renderers.items():
+        seconds = time_step(render, frames, target, repeats, warmup)
+        rows.append({"renderer": name, "median_s": statistics.median(seconds), "min_s": min(seconds),
+                     "repeats": repeats, "peak_memory_mb": peak_memory_mb(render, frames, target)})
+    ours, baseline = rows
+    return {
+        "benchmark": "raster: forward + backward (mean squared error to a fixed image)",
+        "device": device_name(device), "torch": torch.__version__,
+        "glyph": args.glyph, "font": Path(args.font).name if args.font else default_font_path().name,
+        "frames": args.frames, "canvas": [size, size], "segments_per_frame": topology.num_segments,
+        "pieces_per_frame": topology.num_segments * PIECES_PER_SEGMENT,
+        "rows": rows, "speedup_vs_baseline": baseline["median_s"] / ours["median_s"],
+        "mean_abs_difference_of_images": agreement,
+    }
+
+
+def print_table(report: dict) -> None:
+    print(f"{report['benchmark']}\n{report['frames']} frames of {report['glyph']!r} ({report['font']}) at "
+          f"{report['canvas'][0]} × {report['canvas'][1]}, {report['pieces_per_frame']} pieces per frame, "
+          f"on {report['device']}, torch {report['torch']}")
+    print(f"{'renderer':<24}{'median':>12}{'min':>12}{'repeats':>9}{'peak memory':>14}")
+    for row in report["rows"]:
+        memory = "n/a" if row["peak_memory_mb"] is None else f"{row['peak_memory_mb']:.0f} MB"
+        print(f"{row['renderer']:<24}{row['median_s'] * 1e3:>9.1f} ms{row['min_s'] * 1e3:>9.1f} ms"
+              f"{row['repeats']:>9}{memory:>14}")
+    print(f"ours is {report['speedup_vs_baseline']:.0f}× faster than the baseline; the two images differ by "
+          f"{report['mean_abs_difference_of_images']:.4f} per pixel on average")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sds_backend.bench", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    raster = commands.add_parser("raster", help="the rasterizer against a soft-SDF baseline")
+    raster.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+    raster.add_argument("--json", action="store_true", help="print the JSON report only")
+    raster.add_argument("--glyph", default="B")
+    raster.add_argument("--font", default=None, help="font file (default: the bundled bank's first face)")
+    raster.add_argument("--frames", type=int, default=16)
+    raster.add_argument("--size", type=int, default=320)
+    raster.add_argument("--repeats", type=int, default=20)
+    raster.add_argument("--baseline-repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+
+    if args.device == "cuda" and not torch.cuda.is_available():
+        print(f"--device {args.device}: this torch ({torch.__version__}) sees no CUDA GPU; "
+              "run with --device cpu or install a CUDA build of torch", file=sys.stderr)
+        return 2
+    report = bench_raster(args)
+    if not args.json:
+        print_table(report)
+    print(json.dumps(report, indent=None if not args.json else 2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,22 @@
+import string
+import warnings
+
+import pytest
+
+from modal_core.basis import compute_basis
+from modal_core.glyph import load_glyph
+from modal_core.typefaces import default_font, typeface_bank
+
+
+@pytest.fixture(scope="session")
+def bank_bases():
+    """Every uppercase letter of every bundled face: {(slug, letter): ModalBasis}."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a table letter must never fall back to automatic parts
+        return {(face.slug, c): compute_basis(load_glyph(face.path, c), c)
+                for face in typeface_bank() for c in string.ascii_uppercase}
+
+
+@pytest.fixture(scope="session")
+def k_basis():
+    return compute_basis(load_glyph(default_font(), "K"), "K")

@@ -1,0 +1,170 @@
+import string
+
+import numpy as np
+import pytest
+
+from modal_core.basis import BasisOptions, compute_basis
+from modal_core.glyph import load_glyph
+from modal_core.interpolate import interpolation_matrix
+from modal_core.typefaces import default_font, typeface_bank
+
+
+def test_mode_count_is_one_plus_five_per_part_for_every_letter_and_face(bank_bases):
+    assert len(bank_bases) == 26 * len(typeface_bank())
+    seen = set()
+    for (slug, letter), basis in bank_bases.items():
+        parts = basis.partition.n_parts
+        assert basis.n_modes == 1 + 5 * parts, (slug, letter)
+        seen.add(basis.n_modes)
+        layers = [m.layer for m in basis.modes]
+        assert layers == ["rigid"] * 3 * parts + ["whole"] + ["local"] * 2 * parts
+    assert seen == {11, 16, 21}
+
+
+def test_every_part_is_non_empty_on_every_letter_and_face(bank_bases):
+    for key, basis in bank_bases.items():
+        p = basis.partition
+        counts = np.bincount(p.vertex_labels, minlength=p.n_parts)
+        assert counts.min() >= 6, key
+        outline_labels = p.label_points(np.vstack(basis.outline.flatten(8)))
+        assert set(outline_labels) == set(range(p.n_parts)), key
+
+
+def test_bases_are_m_orthonormal_with_small_residuals_and_three_rigid_zeros(bank_bases):
+    for key, basis in bank_bases.items():
+        assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() < 1e-8, key
+        assert basis.eigen_residual < 1e-6, key
+        assert len(basis.rigid_eigenvalues) == 3, key
+        first_bend = basis.modes[3 * basis.partition.n_parts].eigenvalue
+        assert np.abs(basis.rigid_eigenvalues).max() < 1e-9 * first_bend, key
+        assert np.all(np.isfinite(basis.fields)), key
+
+
+def test_localized_modes_keep_most_energy_inside_their_part(bank_bases):
+    shares = []
+    for basis in bank_bases.values():
+        p = basis.partition
+        dof_mass = np.repeat(basis.vertex_mass, 2)
+        for j, mode in enumerate(basis.modes):
+            if mode.layer != "local":
+                continue
+            inside = np.repeat(p.weights[p.names.index(mode.part)] > 0.5, 2)
+            energy = dof_mass * basis.solved_fields[:, j] ** 2
+            shares.append(energy[inside].sum() / energy.sum())
+    assert np.median(shares) > 0.9
+    assert np.min(shares) > 0.5
+
+
+def test_redundancy_without_orthogonalization_is_over_80_percent(bank_bases):
+    # the paper's figure: without projection, an eigenmode mostly repeats earlier modes
+    assert np.mean([b.redundancy for b in bank_bases.values()]) > 0.8
+
+
+def test_unit_rms_on_mesh_and_near_unit_on_outline(k_basis):
+    dof_mass = np.repeat(k_basis.vertex_mass, 2)
+    rms = np.sqrt(np.einsum("im,i,im->m", k_basis.fields, dof_mass, k_basis.fields))
+    np.testing.assert_allclose(rms, 1.0, rtol=1e-12)
+    outline = k_basis.at_points(np.vstack(k_basis.outline.flatten(16)))
+    outline_rms = np.sqrt((outline ** 2).sum(axis=1).mean(axis=0))
+    assert np.all((outline_rms > 0.3) & (outline_rms < 3.0))
+
+
+def test_identical_output_on_repeated_runs():
+    a = compute_basis(load_glyph(default_font(), "R"), "R")
+    b = compute_basis(load_glyph(default_font(), "R"), "R")
+    np.testing.assert_array_equal(a.fields, b.fields)
+    np.testing.assert_array_equal(a.partition.vertex_labels, b.partition.vertex_labels)
+
+
+def test_rigid_mode_of_a_part_moves_that_part_rigidly(k_basis):
+    p = k_basis.partition
+    j = k_basis.mode_names.index("upper_arm.move_x")
+    field = k_basis.solved_fields[:, j].reshape(-1, 2)
+    core = p.weights[p.names.index("upper_arm")] == 1.0
+    assert core.sum() > 10
+    np.testing.assert_allclose(field[core], np.broadcast_to(field[core][0], field[core].shape))
+    assert np.abs(field[core, 1]).max() == 0.0
+    far = p.weights[p.names.index("upper_arm")] == 0.0
+    assert np.abs(field[far]).max() == 0.0
+
+
+def test_interpolation_reproduces_linear_fields_inside_and_outside(k_basis):
+    mesh = k_basis.mesh
+    field = 0.3 * mesh.vertices[:, 0] - 0.7 * mesh.vertices[:, 1] + 5.0
+    handles = np.vstack([c.reshape(-1, 2) for c in k_basis.outline.contours])  # control points and handles
+    W = interpolation_matrix(mesh.vertices, mesh.triangles, handles)
+    np.testing.assert_allclose(W @ field, 0.3 * handles[:, 0] - 0.7 * handles[:, 1] + 5.0, atol=1e-9)
+    np.testing.assert_allclose(W.sum(axis=1), 1.0)
+    V = interpolation_matrix(mesh.vertices, mesh.triangles, mesh.vertices)
+    np.testing.assert_allclose(V @ field, field, atol=1e-9)
+
+
+def test_source_unit_fields_map_back_through_the_transform(k_basis):
+    src = k_basis.transform.from_canvas(np.vstack(k_basis.outline.flatten(4)))
+    alpha = np.linspace(-1, 1, k_basis.n_modes)
+    moved_canvas = k_basis.transform.to_canvas(src) + k_basis.at_points(k_basis.transform.to_canvas(src)) @ alpha
+    moved_source = src + k_basis.at_source_points(src) @ alpha
+    np.testing.assert_allclose(k_basis.transform.to_canvas(moved_source), moved_canvas, atol=1e-9)
+
+
+def test_no_orthogonalization_ablation_keeps_solved_modes():
+    outline = load_glyph(default_font(), "K")
+    basis = compute_basis(outline, "K", BasisOptions(orthogonalize=False))
+    np.testing.assert_array_equal(basis.fields, basis.solved_fields)
+    assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() > 0.5
+    np.testing.assert_allclose(np.diag(basis.gram()), 1.0)
+
+
+def test_global_only_ablation_keeps_the_count_with_whole_letter_modes():
+    basis = compute_basis(load_glyph(default_font(), "K"), "K", BasisOptions(global_only=True))
+    assert basis.n_modes == 16
+    assert {m.layer for m in basis.modes} == {"whole"}
+    eigenvalues = [m.eigenvalue for m in basis.modes]
+    assert eigenvalues == sorted(eigenvalues) and eigenvalues[0] > 0
+    assert np.abs(basis.gram() - np.eye(16)).max() < 1e-8
+
+
+def test_four_eigenmodes_per_part_ablation():
+    basis = compute_basis(load_glyph(default_font(), "X"), "X", BasisOptions(eigenmodes_per_part=4))
+    assert basis.n_modes == 1 + 7 * 4
+    assert sum(m.layer == "local" for m in basis.modes) == 16
+    assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() < 1e-8
+
+
+@pytest.mark.parametrize("char", ["k", "a", "8", "&", "\u00df"])
+def test_characters_outside_the_table_get_two_to_four_automatic_parts(char):
+    with pytest.warns(UserWarning, match="no entry in the part table"):
+        basis = compute_basis(load_glyph(default_font(), char), char)
+    assert basis.partition.automatic
+    assert 2 <= basis.partition.n_parts <= 4
+    assert basis.n_modes == 1 + 5 * basis.partition.n_parts
+    assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() < 1e-8
+
+
+def test_multi_component_glyph_keeps_rigid_zeros_per_component():
+    with pytest.warns(UserWarning):
+        basis = compute_basis(load_glyph(default_font(), "i"), "i")  # stem and dot
+    assert len(basis.rigid_eigenvalues) == 6
+    assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() < 1e-8
+
+
+def test_summary_is_complete(k_basis):
+    s = k_basis.summary()
+    assert s["parts"] == ["stem", "upper_arm", "lower_leg"]
+    assert s["n_modes"] == 16 and len(s["modes"]) == 16
+    assert 200 <= s["mesh"]["vertices"] <= 500
+    assert set(s["timings_ms"]) >= {"mesh", "fem", "parts", "whole_eigen", "part_eigen"}
+    assert 0.8 < s["redundancy"] < 1.0
+    assert 0.0 <= s["whole_letter_in_rigid_span"][0] <= 1.0
+
+
+def test_letters_in_table_cover_alphabet():
+    from modal_core.parts import part_table
+    table = part_table()
+    assert sorted(table) == list(string.ascii_uppercase)
+    assert sum(len(v) for v in table.values()) == 75
+    for parts in table.values():
+        assert 2 <= len(parts) <= 4
+        assert len({p.name for p in parts}) == len(parts)
+        for p in parts:
+            assert all(0 <= x <= 1 for x in p.seed) and 0 <= p.joint_band < 0.5

@@ -1,0 +1,40 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "modal_core", *args], cwd=ROOT, capture_output=True, text=True)
+
+
+def test_basis_json_summary():
+    out = run("basis", "--letter", "K", "--json")
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["letter"] == "K" and summary["n_modes"] == 16
+    assert summary["font"].endswith("DejaVuSans.ttf")
+    assert summary["redundancy"] > 0.8
+
+
+def test_gallery_writes_a_png(tmp_path):
+    target = tmp_path / "k.png"
+    out = run("gallery", "--letter", "K", "--out", str(target))
+    assert out.returncode == 0, out.stderr
+    assert target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bad_font_is_a_clear_error_and_writes_nothing(tmp_path):
+    target = tmp_path / "k.png"
+    out = run("gallery", "--letter", "K", "--font", str(tmp_path / "missing.otf"), "--out", str(target))
+    assert out.returncode == 2
+    assert "does not exist" in out.stderr and "Traceback" not in out.stderr
+    assert not target.exists()
+
+
+def test_lowercase_warns_but_works():
+    out = run("basis", "--letter", "g")
+    assert out.returncode == 0, out.stderr
+    assert "automatic" in out.stdout and "no entry in the part table" in out.stderr
