@@ -1,0 +1,52 @@
+"""`python -m sds_backend run|resume|validate JOB_DIR`, plus `new` and `tiny-prior` helpers."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import protocol
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sds_backend", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, text in (("run", "start the job from step 0"), ("resume", "continue from the job's checkpoint"),
+                       ("validate", "check job.json (and result.json if present) without running")):
+        sub.add_parser(name, help=text).add_argument("job_dir")
+    new = sub.add_parser("new", help="make a job folder from a font's letter")
+    new.add_argument("job_dir")
+    new.add_argument("--letter", required=True)
+    new.add_argument("--caption", required=True)
+    new.add_argument("--font", default=None)
+    new.add_argument("--settings", default="{}", help="JSON object of settings to override")
+    tiny = sub.add_parser("tiny-prior", help="write a tiny random text-to-video pipeline (for tests)")
+    tiny.add_argument("folder")
+    args = parser.parse_args(argv)
+
+    if args.command in ("run", "resume"):
+        from .runner import run_job
+        return run_job(args.job_dir, resume=args.command == "resume")
+    try:
+        if args.command == "validate":
+            job = protocol.read_job(args.job_dir)
+            result_note = "no result yet"
+            if (protocol.Path(args.job_dir) / protocol.RESULT_FILE).exists():
+                protocol.read_result(args.job_dir, job)
+                result_note = "result valid"
+            print(f"job valid: {job['letter']!r}, {len(job['basis']['modes'])} modes, {result_note}")
+        elif args.command == "new":
+            from .jobs import make_job
+            make_job(args.job_dir, args.caption, args.letter, args.font, json.loads(args.settings))
+            print(f"wrote {args.job_dir}/{protocol.JOB_FILE}")
+        else:
+            from .priors import write_tiny_pipeline
+            print(f"wrote {write_tiny_pipeline(args.folder)}")
+    except (protocol.ProtocolError, ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""Make a job folder from a font's letter (what Blender does from a curve object), via modal_core."""
+from __future__ import annotations
+
+import numpy as np
+
+from modal_core.basis import BasisOptions, compute_basis
+from modal_core.glyph import load_glyph
+from modal_core.typefaces import default_font
+
+from .protocol import new_job, write_job
+
+
+def job_from_basis(basis, caption: str, settings: dict | None = None) -> dict:
+    """A job for `basis`'s outline: its control points, the modes at them, their parts."""
+    # per segment: its on-curve start, outgoing handle, the next point's incoming handle
+    contours = [c[:, :3].reshape(-1, 2) for c in basis.outline.contours]
+    points = np.vstack(contours)
+    displacements = np.moveaxis(basis.at_points(points), 2, 0)  # [M, Q, 2]
+    return new_job(
+        caption=caption, letter=basis.letter or "?",
+        contours=[c.tolist() for c in contours],
+        transform=basis.transform.to_dict(),
+        modes=[{"name": m.name, "part": m.part, "layer": m.layer} for m in basis.modes],
+        displacements=displacements.tolist(),
+        point_parts=basis.partition.label_points(points).tolist(),
+        part_names=list(basis.partition.names),
+        settings=settings,
+    )
+
+
+def make_job(job_dir, caption: str, letter: str, font=None, settings: dict | None = None,
+             options: BasisOptions = BasisOptions()) -> dict:
+    basis = compute_basis(load_glyph(font or default_font(), letter), letter, options)
+    job = job_from_basis(basis, caption, settings)
+    write_job(job_dir, job)
+    return job

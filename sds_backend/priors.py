@@ -1,0 +1,227 @@
+"""Video priors that score a clip of rendered frames: the diffusion model (video SDS) and an
+analytic target-video prior for gradient tests.
+
+The diffusion prior is ModelScope `text-to-video-ms-1.7b` read through diffusers, from a local
+folder or a hub id (offline unless the job allows download). Only its tokenizer, text encoder
+(freed once the caption is encoded), VAE and UNet are used. The same loader reads the tiny
+random pipeline the tests write with `save_pretrained`, so tests exercise the real code path.
+"""
+from __future__ import annotations
+
+import gc
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from torch.utils.checkpoint import checkpoint
+
+from .augment import same_augmentation
+
+VAE_CHUNK = 4  # frames per VAE-encoder pass; each chunk is checkpointed to bound activation memory
+WEIGHTS_HELP = ("download the ModelScope weights once (for example `huggingface-cli download "
+                "ali-vilab/text-to-video-ms-1.7b --local-dir ~/models/text-to-video-ms-1.7b`, about 7 GB in "
+                "fp16) and set prior.model to that folder (in Blender: Preferences → Model folder)")
+
+
+class PriorError(RuntimeError):
+    """The prior cannot be loaded; the message says where to get the weights and how to point at them."""
+
+
+@dataclass
+class DiffusionComponents:
+    tokenizer: object
+    text_encoder: torch.nn.Module
+    vae: torch.nn.Module
+    unet: torch.nn.Module
+    scheduler: object
+
+
+def _looks_like_path(model: str) -> bool:
+    return model.startswith((".", "/", "~")) or "\\" in model or Path(model).expanduser().exists() \
+        or model.count("/") != 1
+
+
+def load_components(model: str, allow_download: bool, device: torch.device, dtype: torch.dtype) -> DiffusionComponents:
+    """Each component by its subfolder, as `TextToVideoSDPipeline.save_pretrained` lays them out."""
+    from diffusers import AutoencoderKL, DDIMScheduler, UNet3DConditionModel
+    from transformers import CLIPTextModel, CLIPTokenizer
+
+    _quiet_libraries()
+    source = str(Path(model).expanduser()) if _looks_like_path(model) else model
+    if _looks_like_path(model):
+        folder = Path(source)
+        if not (folder / "model_index.json").is_file():
+            raise PriorError(f"model folder {source!r} not found or not a diffusers pipeline "
+                             f"(no model_index.json); {WEIGHTS_HELP}")
+    options = {"local_files_only": not allow_download}
+    try:
+        tokenizer = CLIPTokenizer.from_pretrained(source, subfolder="tokenizer", **options)
+        text_encoder = CLIPTextModel.from_pretrained(source, subfolder="text_encoder", dtype=dtype, **options)
+        vae = AutoencoderKL.from_pretrained(source, subfolder="vae", torch_dtype=dtype, low_cpu_mem_usage=False,
+                                            **options)
+        unet = UNet3DConditionModel.from_pretrained(source, subfolder="unet", torch_dtype=dtype,
+                                                    low_cpu_mem_usage=False, **options)
+        scheduler = DDIMScheduler.from_pretrained(source, subfolder="scheduler", **options)
+    except (OSError, ValueError) as exc:
+        hint = "" if allow_download else " (downloads are off: allow them, or use a local folder)"
+        raise PriorError(f"could not load {source!r}{hint}: {str(exc).splitlines()[0]}; {WEIGHTS_HELP}") from exc
+    for module in (text_encoder, vae, unet):
+        module.requires_grad_(False).eval().to(device)
+    return DiffusionComponents(tokenizer, text_encoder, vae, unet, scheduler)
+
+
+def _quiet_libraries() -> None:
+    """Library progress bars and notices would interleave with our event stream."""
+    import diffusers
+    import transformers
+    for library in (diffusers, transformers):
+        library.utils.logging.set_verbosity_error()
+        library.utils.logging.disable_progress_bar()
+
+
+class VideoPrior:
+    """Scores frames `[F, 3, H, W]` in [0, 1]; `loss` returns a scalar whose gradient is the signal."""
+
+    resolution: int
+
+    def loss(self, frames: torch.Tensor, step: int, generator: torch.Generator) -> torch.Tensor:
+        raise NotImplementedError
+
+
+class DiffusionPrior(VideoPrior):
+    """Video score distillation (one SDS pass per step) with classifier-free guidance."""
+
+    def __init__(self, components: DiffusionComponents, caption: str, *, guidance_scale: float,
+                 timestep_range: tuple[int, int], resolution: int | None):
+        self.vae, self.unet, self.scheduler = components.vae, components.unet, components.scheduler
+        self.device, self.dtype = self.unet.device, self.unet.dtype
+        self.guidance_scale = guidance_scale
+        self.timestep_range = timestep_range
+        vae_scale = 2 ** (len(self.vae.config.block_out_channels) - 1)
+        self.resolution = resolution or self.unet.config.sample_size * vae_scale
+        self.scaling_factor = self.vae.config.scaling_factor
+        self.alphas_cumprod = self.scheduler.alphas_cumprod.to(self.device, torch.float32)
+        self.text_embeddings = self._encode(components, caption)
+        components.text_encoder = components.tokenizer = None  # free the text encoder: only used once
+        gc.collect()
+        if self.device.type == "cuda":
+            torch.cuda.empty_cache()
+
+    @torch.no_grad()
+    def _encode(self, components: DiffusionComponents, caption: str) -> torch.Tensor:
+        tokens = components.tokenizer([caption, ""], padding="max_length", truncation=True,
+                                      max_length=components.tokenizer.model_max_length, return_tensors="pt")
+        hidden = components.text_encoder(tokens.input_ids.to(self.device))[0]
+        return hidden.to(self.dtype)  # [2, L, D]: text, unconditional
+
+    def _encode_frames(self, frames: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        """VAE latents `[1, C, F, h, w]`, the encoder run in checkpointed chunks of frames."""
+        pixels = (frames * 2.0 - 1.0).to(self.dtype)
+        latents = []
+        for start in range(0, len(pixels), VAE_CHUNK):
+            chunk = pixels[start:start + VAE_CHUNK]
+            dist_params = checkpoint(lambda x: self.vae.encode(x).latent_dist.parameters, chunk, use_reentrant=False) \
+                if chunk.requires_grad else self.vae.encode(chunk).latent_dist.parameters
+            mean, logvar = dist_params.chunk(2, dim=1)
+            std = torch.exp(0.5 * logvar.clamp(-30.0, 20.0))
+            eps = torch.randn(mean.shape, generator=generator, dtype=torch.float32)  # a sample, as the anchors do
+            latents.append(mean + std * eps.to(mean.device, mean.dtype))
+        return (torch.cat(latents) * self.scaling_factor).permute(1, 0, 2, 3).unsqueeze(0)
+
+    def loss(self, frames: torch.Tensor, step: int, generator: torch.Generator) -> torch.Tensor:
+        frames = same_augmentation(F.interpolate(frames, size=(self.resolution,) * 2, mode="bilinear",
+                                                 antialias=True, align_corners=False), generator)
+        latents = self._encode_frames(frames, generator)
+        lo, hi = self.timestep_range
+        # one timestep per clip, fresh noise per frame; all drawn on the CPU generator so a CPU run
+        # resumes bit-for-bit and a GPU run is seeded the same way
+        t = torch.randint(lo, hi + 1, (1,), generator=generator)
+        noise = torch.randn(latents.shape, generator=generator, dtype=torch.float32).to(self.device, latents.dtype)
+        alpha_bar = self.alphas_cumprod[t.to(self.device)].to(latents.dtype)
+        with torch.no_grad():
+            noisy = alpha_bar.sqrt() * latents + (1 - alpha_bar).sqrt() * noise
+            pred = self.unet(torch.cat([noisy, noisy]), t.to(self.device).expand(2),
+                             encoder_hidden_states=self.text_embeddings).sample
+            text, uncond = pred.chunk(2)
+            eps = uncond + self.guidance_scale * (text - uncond)
+            grad = torch.nan_to_num((1 - alpha_bar) * (eps - noise)).float()
+        target = (latents.float() - grad).detach()
+        return 0.5 * F.mse_loss(latents.float(), target, reduction="sum")  # d loss / d latents = grad
+
+
+class TargetPrior(VideoPrior):
+    """The loss is the image difference to frames rendered from a known drive: a prior whose
+    optimum is known, so a test can prove gradients reach amplitudes and phases from pixels."""
+
+    def __init__(self, target_frames: torch.Tensor):
+        self.target = target_frames.detach()
+        self.resolution = target_frames.shape[-1]
+
+    def loss(self, frames: torch.Tensor, step: int, generator: torch.Generator) -> torch.Tensor:
+        return F.mse_loss(frames, self.target, reduction="sum") / frames.shape[0]
+
+
+# -- pipelines written for tests and benchmarks ----------------------------------------------
+def _byte_vocabulary() -> dict[str, int]:
+    """CLIP's byte-level alphabet, each symbol alone and word-final, plus the two specials."""
+    printable = [*range(ord("!"), ord("~") + 1), *range(ord("¡"), ord("¬") + 1), *range(ord("®"), ord("ÿ") + 1)]
+    extra = [b for b in range(256) if b not in printable]
+    symbols = [chr(b) for b in printable] + [chr(256 + i) for i in range(len(extra))]
+    vocab = {"<|startoftext|>": 0, "<|endoftext|>": 1}
+    for s in symbols + [s + "</w>" for s in symbols]:
+        vocab[s] = len(vocab)
+    return vocab
+
+
+def write_tiny_pipeline(folder) -> Path:
+    """A randomly initialised, tiny text-to-video pipeline saved exactly as the real one is laid out."""
+    from diffusers import AutoencoderKL, DDIMScheduler, TextToVideoSDPipeline, UNet3DConditionModel
+    from transformers import CLIPTextConfig, CLIPTextModel, CLIPTokenizer
+
+    _quiet_libraries()
+    torch.manual_seed(0)
+    vocab = _byte_vocabulary()
+    tokenizer = CLIPTokenizer(vocab=vocab, merges=[], model_max_length=16)
+    text_encoder = CLIPTextModel(CLIPTextConfig(vocab_size=len(vocab), hidden_size=16, intermediate_size=32,
+                                                num_attention_heads=2, num_hidden_layers=2, max_position_embeddings=16,
+                                                bos_token_id=0, eos_token_id=1, pad_token_id=1, projection_dim=16))
+    unet = UNet3DConditionModel(block_out_channels=(8, 16), layers_per_block=1, sample_size=16, in_channels=4,
+                                out_channels=4, down_block_types=("CrossAttnDownBlock3D", "DownBlock3D"),
+                                up_block_types=("UpBlock3D", "CrossAttnUpBlock3D"), cross_attention_dim=16,
+                                attention_head_dim=4, norm_num_groups=4)
+    vae = AutoencoderKL(block_out_channels=(8, 8), in_channels=3, out_channels=3, latent_channels=4,
+                        down_block_types=["DownEncoderBlock2D"] * 2, up_block_types=["UpDecoderBlock2D"] * 2,
+                        sample_size=32, norm_num_groups=4)
+    scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
+                              clip_sample=False, set_alpha_to_one=False)
+    pipe = TextToVideoSDPipeline(vae=vae, text_encoder=text_encoder, tokenizer=tokenizer, unet=unet, scheduler=scheduler)
+    pipe.save_pretrained(folder)
+    return Path(folder)
+
+
+def random_full_components(device: torch.device, dtype: torch.dtype) -> DiffusionComponents:
+    """ModelScope 1.7b's architecture with random weights, for time and memory benchmarks.
+
+    UNet3DConditionModel's defaults are ModelScope's UNet; the VAE is Stable Diffusion 1.x's and the
+    text encoder the 1024-wide OpenCLIP ViT-H/14 text tower, as in the released pipeline.
+    """
+    from diffusers import AutoencoderKL, DDIMScheduler, UNet3DConditionModel
+    from transformers import CLIPTextConfig, CLIPTextModel, CLIPTokenizer
+
+    torch.manual_seed(0)
+    with torch.device(device):
+        unet = UNet3DConditionModel().to(dtype)
+        vae = AutoencoderKL(block_out_channels=(128, 256, 512, 512), layers_per_block=2, latent_channels=4,
+                            down_block_types=["DownEncoderBlock2D"] * 4, up_block_types=["UpDecoderBlock2D"] * 4,
+                            sample_size=256).to(dtype)
+        text_encoder = CLIPTextModel(CLIPTextConfig(vocab_size=49408, hidden_size=1024, intermediate_size=4096,
+                                                    num_attention_heads=16, num_hidden_layers=23,
+                                                    hidden_act="gelu", projection_dim=1024)).to(dtype)
+    vocab = _byte_vocabulary()
+    tokenizer = CLIPTokenizer(vocab=vocab, merges=[], model_max_length=77)
+    scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
+                              clip_sample=False, set_alpha_to_one=False)
+    for module in (text_encoder, vae, unet):
+        module.requires_grad_(False).eval()
+    return DiffusionComponents(tokenizer, text_encoder, vae, unet, scheduler)

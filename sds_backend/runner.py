@@ -1,0 +1,209 @@
+"""Running a job: events on stdout (and in events.jsonl), previews, checkpoints, cancel, result.
+
+Exit codes: 0 done, 1 failed during the run, 2 the job or its prior could not start,
+3 cancelled (a checkpoint was written; `resume` continues).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import protocol
+from .anchors import PERCEPTUAL_STANDIN
+from .optimize import ModalOptimization
+from .priors import DiffusionPrior, PriorError, TargetPrior, load_components, random_full_components
+from .protocol import ProtocolError
+
+EXIT_DONE, EXIT_FAILED, EXIT_BAD_JOB, EXIT_CANCELLED = 0, 1, 2, 3
+
+
+class EventLog:
+    """Each event as one JSON line on stdout (flushed: the caller reads it live) and in events.jsonl."""
+
+    def __init__(self, job_dir: Path, stream=sys.stdout):
+        self.path = job_dir / protocol.EVENTS_FILE
+        self.stream = stream
+
+    def __call__(self, event: str, **fields) -> None:
+        line = protocol.format_event(event, **fields)
+        self.stream.write(line + "\n")
+        self.stream.flush()
+        if self.path.parent.is_dir():
+            with self.path.open("a") as f:
+                f.write(line + "\n")
+
+
+class ProgressBar:
+    """A one-line bar on stderr, only when a person is watching a terminal."""
+
+    def __init__(self, total: int):
+        self.total, self.enabled = total, sys.stderr.isatty()
+
+    def update(self, step: int, loss: float, eta: float):
+        if self.enabled:
+            filled = int(30 * step / self.total)
+            sys.stderr.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {step}/{self.total} "
+                             f"loss {loss:.4g} eta {eta:.0f}s ")
+            sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def resolve_device(settings: dict) -> tuple[torch.device, torch.dtype]:
+    name = settings["device"]
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise PriorError("the job asks for device cuda but this backend's torch sees no GPU; set device to cpu or auto")
+    device = torch.device(name)
+    dtype = {"float16": torch.float16, "float32": torch.float32}.get(settings["dtype"])
+    if dtype is None:
+        dtype = torch.float16 if device.type == "cuda" else torch.float32
+    return device, dtype
+
+
+def target_frames(job: dict) -> torch.Tensor:
+    """Frames rendered from the job's known drive on the source outline (the target prior)."""
+    target = job["settings"]["prior"]["target"]
+    probe = ModalOptimization(job, prior=None)
+    with torch.no_grad():
+        probe.amplitudes.copy_(torch.tensor(target["amplitudes"]))
+        probe.phases.copy_(torch.tensor(target["phases"]))
+        return composite_frames(probe)
+
+
+def composite_frames(opt: ModalOptimization) -> torch.Tensor:
+    from .raster import composite
+    _, frames = opt.current_frames()
+    return composite(opt.coverage(frames))
+
+
+def build_prior(job: dict, device: torch.device, dtype: torch.dtype):
+    s = job["settings"]
+    kind = s["prior"]["kind"]
+    if kind == "target":
+        return TargetPrior(target_frames(job))
+    if kind == "random_full":
+        components = random_full_components(device, dtype)
+    else:
+        components = load_components(s["prior"]["model"], s["prior"]["allow_download"], device, dtype)
+    return DiffusionPrior(components, job["caption"], guidance_scale=s["guidance_scale"],
+                          timestep_range=tuple(s["timestep_range"]), resolution=s["model_resolution"])
+
+
+def write_preview(opt: ModalOptimization, path: Path) -> None:
+    """The current frames side by side, 80 px each, as a PNG (written atomically)."""
+    from PIL import Image
+    with torch.no_grad():
+        _, frames = opt.current_frames()
+        ink = opt.coverage(frames)
+        small = torch.nn.functional.interpolate(ink[:, None], size=(80, 80), mode="area")[:, 0]
+    strip = (255 * (1 - small.clamp(0, 1))).to(torch.uint8).permute(1, 0, 2).reshape(80, -1).numpy()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    Image.fromarray(np.ascontiguousarray(strip)).save(tmp)
+    os.replace(tmp, path)
+
+
+def save_checkpoint(opt: ModalOptimization, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(opt.state_dict(), tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(opt: ModalOptimization, path: Path) -> None:
+    if not path.is_file():
+        raise ProtocolError(f"no checkpoint in {str(path.parent)!r} to resume from; use `run` to start the job")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        opt.load_state_dict(state)
+    except Exception as exc:  # any unreadable or mismatched file: the same advice
+        raise ProtocolError(f"the checkpoint {str(path)!r} is corrupt or from another job ({type(exc).__name__}); "
+                            "delete it and `run` the job again") from exc
+
+
+class CancelFlag:
+    """Set by SIGTERM or by a `cancel` file in the job folder; checked between steps."""
+
+    def __init__(self, job_dir: Path):
+        self.file = job_dir / protocol.CANCEL_FILE
+        self.signalled = False
+        signal.signal(signal.SIGTERM, self._on_signal)
+
+    def _on_signal(self, signum, frame):
+        self.signalled = True
+
+    def __bool__(self) -> bool:
+        return self.signalled or self.file.exists()
+
+
+def run_job(job_dir, resume: bool = False, stream=sys.stdout) -> int:
+    job_dir = Path(job_dir)
+    emit = EventLog(job_dir, stream)
+    try:
+        job = protocol.read_job(job_dir)
+        device, dtype = resolve_device(job["settings"])
+        prior = build_prior(job, device, dtype)
+        opt = ModalOptimization(job, prior)
+        checkpoint = job_dir / protocol.CHECKPOINT_FILE
+        if resume:
+            load_checkpoint(opt, checkpoint)
+        elif checkpoint.exists():
+            checkpoint.unlink()  # a fresh run must not leave an older run's state to resume
+        (job_dir / protocol.RESULT_FILE).unlink(missing_ok=True)
+    except (ProtocolError, PriorError) as exc:
+        emit("error", message=str(exc), kind=type(exc).__name__)
+        return EXIT_BAD_JOB
+
+    s = job["settings"]
+    cancel = CancelFlag(job_dir)
+    cancel.file.unlink(missing_ok=True)
+    emit("started", steps=s["steps"], step=opt.step, device=str(device), dtype=str(dtype).replace("torch.", ""),
+         prior=s["prior"]["kind"], model=s["prior"]["model"], perceptual=PERCEPTUAL_STANDIN, resumed=resume)
+    bar, start, first = ProgressBar(s["steps"]), time.perf_counter(), opt.step
+    last_good = opt.step if resume else None
+    try:
+        while opt.step < s["steps"]:
+            if cancel:
+                save_checkpoint(opt, checkpoint)
+                emit("cancelled", step=opt.step, checkpoint=str(checkpoint))
+                return EXIT_CANCELLED
+            terms = opt.take_step()
+            if not np.isfinite(terms["total"]):
+                where = f"the last good checkpoint (step {last_good}) is kept" if last_good is not None \
+                    else "no checkpoint had been written yet"
+                emit("error", kind="NaNLoss", step=opt.step,
+                     message=f"the loss became {terms['total']} at step {opt.step} ({terms}); {where}. "
+                             "Lower the learning rates or the guidance scale and run again")
+                return EXIT_FAILED
+            elapsed = time.perf_counter() - start
+            eta = elapsed / (opt.step - first) * (s["steps"] - opt.step)
+            emit("step", step=opt.step, steps=s["steps"], loss=terms, eta_s=round(eta, 2), elapsed_s=round(elapsed, 2))
+            bar.update(opt.step, terms["total"], eta)
+            if opt.step % s["preview_every"] == 0 or opt.step == s["steps"]:
+                preview = job_dir / protocol.PREVIEW_DIR / "latest.png"
+                write_preview(opt, preview)
+                emit("preview", step=opt.step, path=str(preview))
+            if opt.step % s["checkpoint_every"] == 0 or opt.step == s["steps"]:
+                save_checkpoint(opt, checkpoint)
+                last_good = opt.step
+                emit("checkpoint", step=opt.step, path=str(checkpoint))
+    except torch.cuda.OutOfMemoryError:
+        emit("error", kind="OutOfMemory", step=opt.step,
+             message=f"out of GPU memory at step {opt.step}; lower frames (now {s['frames']}), set dtype float16, "
+                     "or close other programs using the GPU, then resume")
+        return EXIT_FAILED
+    finally:
+        bar.close()
+    result = opt.result()
+    protocol.write_json_atomic(job_dir / protocol.RESULT_FILE, result)
+    emit("done", step=opt.step, result=str(job_dir / protocol.RESULT_FILE))
+    return EXIT_DONE

@@ -1,0 +1,9 @@
+import pytest
+
+from sds_backend.priors import write_tiny_pipeline
+
+
+@pytest.fixture(scope="session")
+def tiny_pipeline(tmp_path_factory):
+    """A tiny random text-to-video pipeline on disk, read back through the real loading code."""
+    return write_tiny_pipeline(tmp_path_factory.mktemp("tiny-t2v"))
