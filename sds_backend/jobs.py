@@ -7,7 +7,7 @@ from modal_core.basis import BasisOptions, compute_basis
 from modal_core.glyph import load_glyph
 from modal_core.typefaces import default_font
 
-from .protocol import new_job, write_job
+from .protocol import merge_settings, new_job, write_job
 
 
 def job_from_basis(basis, caption: str, settings: dict | None = None) -> dict:
@@ -28,9 +28,10 @@ def job_from_basis(basis, caption: str, settings: dict | None = None) -> dict:
     )
 
 
-def make_job(job_dir, caption: str, letter: str, font=None, settings: dict | None = None,
-             options: BasisOptions = BasisOptions()) -> dict:
+def make_job(job_dir, caption: str, letter: str, font=None, settings: dict | None = None) -> dict:
+    """The basis follows `settings["basis_options"]` (the paper's basis ablations)."""
+    options = BasisOptions(**merge_settings(settings)["basis_options"])
     basis = compute_basis(load_glyph(font or default_font(), letter), letter, options)
-    job = job_from_basis(basis, caption, settings)
+    job = job_from_basis(basis, caption, {**(settings or {}), "basis_options": options.to_dict()})
     write_job(job_dir, job)
     return job

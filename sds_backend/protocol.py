@@ -54,6 +54,8 @@ DEFAULT_SETTINGS = {
     "loss_weights": {"sds": 1.0, "perceptual": 2000.0, "conformal": 2000.0, "edge": 100.0},
     "frozen_shape": False,
     "free_drive": False,  # ablation: a free coefficient per mode and frame instead of harmonics
+    # the basis the job's modes were computed with (the paper's basis ablations), for the record
+    "basis_options": {"orthogonalize": True, "global_only": False, "eigenmodes_per_part": 2},
     "prior": {
         "kind": "diffusion",  # diffusion (a local folder or hub id), random_full, target
         "model": DEFAULT_MODEL,
@@ -202,14 +204,17 @@ def write_job(job_dir, job: dict) -> Path:
     return job_dir / JOB_FILE
 
 
-def read_job(job_dir) -> dict:
-    path = Path(job_dir) / JOB_FILE
+def _read_json(path: Path, missing: str):
     if not path.is_file():
-        raise ProtocolError(f"no {JOB_FILE} in {str(job_dir)!r}; create the job folder first")
+        raise ProtocolError(f"no {path.name} in {str(path.parent)!r}; {missing}")
     try:
-        job = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise ProtocolError(f"{path} is not valid JSON ({exc})") from exc
+
+
+def read_job(job_dir) -> dict:
+    job = _read_json(Path(job_dir) / JOB_FILE, "create the job folder first")
     validate_job(job)
     job["settings"] = merge_settings(job["settings"])
     return job
@@ -247,13 +252,7 @@ def validate_result(result: dict, job: dict) -> None:
 
 
 def read_result(job_dir, job: dict) -> dict:
-    path = Path(job_dir) / RESULT_FILE
-    if not path.is_file():
-        raise ProtocolError(f"no {RESULT_FILE} in {str(job_dir)!r}; the job has not finished")
-    try:
-        result = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ProtocolError(f"{path} is not valid JSON ({exc})") from exc
+    result = _read_json(Path(job_dir) / RESULT_FILE, "the job has not finished")
     validate_result(result, job)
     return result
 

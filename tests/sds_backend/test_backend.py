@@ -198,3 +198,28 @@ def test_cli_validate(finished):
     out = subprocess.run([sys.executable, "-m", "sds_backend", "validate", str(job_dir)], cwd=ROOT,
                          capture_output=True, text=True)
     assert out.returncode == 0 and "result valid" in out.stdout
+
+
+def test_free_per_frame_drive_ablation_runs(tiny_pipeline, tmp_path):
+    job = make_job(tmp_path, "a letter", "L", settings=tiny_settings(tiny_pipeline, free_drive=True, steps=4,
+                                                                       basis_options={"global_only": True}))
+    assert {m["layer"] for m in job["basis"]["modes"]} == {"whole"}
+    assert run(tmp_path)[0] == EXIT_DONE
+    result = protocol.read_result(tmp_path, job)
+    table = np.asarray(result["free_table"])
+    assert table.shape == (16, 11)
+    base = np.array([p for c in result["base_outline"] for p in c])
+    frames = np.array([[p for c in f for p in c] for f in result["frames"]])
+    np.testing.assert_allclose(frames, base + np.einsum("fm,mqd->fqd", table, job["basis"]["displacements"]),
+                               atol=1e-3)
+
+
+def test_out_of_gpu_memory_says_what_to_lower(tiny_pipeline, tmp_path, monkeypatch):
+    make_job(tmp_path, "a letter", "K", settings=tiny_settings(tiny_pipeline))
+
+    def exhausted(self):
+        raise torch.cuda.OutOfMemoryError("CUDA out of memory. Tried to allocate 2.00 GiB")
+
+    monkeypatch.setattr(ModalOptimization, "losses", exhausted)
+    code, events = run(tmp_path)
+    assert code == 1 and events[-1]["kind"] == "OutOfMemory" and "lower frames" in events[-1]["message"]
