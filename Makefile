@@ -5,7 +5,15 @@ VENV := .venv
 PY := $(VENV)/bin/python
 REQUIREMENTS := requirements-core.txt requirements-backend.txt requirements-dev.txt
 
-.PHONY: demo test bench clean
+# The extension: Blender's own tool (inside the bpy wheel) builds one zip per platform into
+# build/, from the wheels that `wheels/.fetched` downloads for Blender's Pythons.
+BLENDER_EXT := $(VENV)/lib/python3.11/site-packages/bpy/4.5/scripts/addons_core/bl_pkg/cli/blender_ext.py
+FETCH := $(PY) -m pip download --quiet --only-binary=:all: --no-deps --dest wheels
+# The modal_core pins the extension bundles (numpy is Blender's own, in every version).
+COMPILED_PINS = $(shell grep -E '^(scipy|shapely|triangle)==' requirements-core.txt)
+PURE_PINS = $(shell grep -E '^(fonttools|threadpoolctl)==' requirements-core.txt)
+
+.PHONY: demo test bench extension clean
 
 $(VENV)/.installed: $(REQUIREMENTS)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -13,17 +21,42 @@ $(VENV)/.installed: $(REQUIREMENTS)
 	$(PY) -m pip install --quiet -r requirements-dev.txt
 	touch $@
 
-demo: $(VENV)/.installed
+# Blender 4.2-5.0 run Python 3.11, Blender 5.1+ Python 3.13; a platform's tags are listed
+# oldest-OS-first so the wheel that runs on the most machines wins. Intel Macs end with
+# Blender 4.5 LTS (Python 3.11), and triangle's last Intel-Mac wheel is 20230923.
+# fonttools travels as its pure-Python wheel (its compiled speed-ups are optional).
+# blender_manifest.toml lists exactly these files; tests/blender checks that it does.
+wheels/.fetched: requirements-core.txt | $(VENV)/.installed
+	rm -rf wheels
+	$(FETCH) --python-version 3.11 --platform any $(PURE_PINS)
+	for py in 3.11 3.13; do \
+	  $(FETCH) --python-version $$py --platform manylinux2014_x86_64 --platform manylinux_2_28_x86_64 $(COMPILED_PINS) && \
+	  $(FETCH) --python-version $$py --platform win_amd64 $(COMPILED_PINS) && \
+	  $(FETCH) --python-version $$py --platform macosx_11_0_arm64 --platform macosx_12_0_arm64 $(COMPILED_PINS) || exit 1; \
+	done
+	$(FETCH) --python-version 3.11 --platform macosx_10_9_x86_64 --platform macosx_10_14_x86_64 \
+	  $(filter-out triangle==%,$(COMPILED_PINS)) triangle==20230923
+	touch $@
+
+extension: wheels/.fetched
+	$(PY) $(BLENDER_EXT) validate .
+	mkdir -p build
+	$(PY) $(BLENDER_EXT) build --split-platforms --source-dir . --output-dir build
+
+demo: extension
 	mkdir -p out
 	$(PY) -m modal_core gallery --letter K --out out/K_modes.png
 	$(PY) -m modal_core parts --out out/parts_dejavu_sans.png
-	@echo "demo: open out/K_modes.png (every mode of K, both ways) and out/parts_dejavu_sans.png"
+	$(PY) -m tests.blender.demo --out out
+	@echo "demo: open out/K_loop.gif (K, built-in font, Cycles) and out/K_loop.blend in Blender;"
+	@echo "      out/K_modes.png shows every mode of K, out/parts_dejavu_sans.png the parts of A-Z"
 
 test: $(VENV)/.installed
 	$(PY) -m pytest tests -q
 
-bench: $(VENV)/.installed
+bench: extension
 	$(PY) -m modal_core.bench
+	$(PY) -m tests.blender.bench
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) out build wheels .pytest_cache .hypothesis

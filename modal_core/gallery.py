@@ -14,8 +14,8 @@ from matplotlib.path import Path  # noqa: E402
 
 from .basis import ModalBasis  # noqa: E402
 from .outline import CANVAS_SIZE  # noqa: E402
+from .parts import PART_COLOURS  # noqa: E402
 
-PART_COLOURS = ["#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#42d4f4", "#f032e6", "#9a6324"]
 DISPLAY_AMPLITUDE = 8.0  # px of RMS displacement shown each way (a_max is 20.7)
 
 

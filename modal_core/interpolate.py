@@ -1,8 +1,8 @@
 """Carry per-vertex fields from the coarse mesh to any points (outline samples, Bézier handles).
 
 A point inside the mesh uses its triangle's barycentric weights; a point outside (the coarse
-boundary is smoothed, and Bézier handles stray) uses the nearest triangle's weights unclipped,
-i.e. linear extrapolation, which carries rigid motions exactly.
+boundary is smoothed, and Bézier handles stray) blends the linear extrapolations of the nearby
+triangles, which carries rigid motions exactly and varies smoothly along the outline.
 """
 from __future__ import annotations
 
@@ -30,21 +30,31 @@ def barycentric(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
 
 
 def interpolation_matrix(vertices: np.ndarray, triangles: np.ndarray, points: np.ndarray) -> sp.csr_matrix:
-    """W (Q, N) with W @ field = the field at `points` (three non-zeros per row)."""
+    """W (Q, N) with W @ field = the field at `points`.
+
+    Inside the mesh: the containing triangle's barycentric weights. Outside: a blend of the
+    candidate triangles' linear extrapolations with weights 1/d² (d, the distance to each), which
+    tends to the nearest triangle at the mesh edge (continuous there), keeps linear fields exact
+    (every blended term is exact for them), and, unlike the nearest triangle alone, does not jump
+    where two outline points just outside a corner pick different triangles.
+    """
     points = np.asarray(points, float).reshape(-1, 2)
     corners = vertices[triangles]
     k = min(CANDIDATE_TRIANGLES, len(triangles))
     _, cand = cKDTree(corners.mean(axis=1)).query(points, k=k)
     cand = np.asarray(cand).reshape(len(points), k)
     cc = corners[cand]  # (Q, k, 3, 2)
-    lam = barycentric(points[:, None, :], cc)
+    lam = barycentric(points[:, None, :], cc)  # (Q, k, 3), unclipped: linear extrapolation
     inside = lam.min(axis=-1) >= -1e-12
     p = points[:, None, :]
-    edge_distance = np.min(np.stack([_point_segment_distance(p, cc[..., i, :], cc[..., (i + 1) % 3, :])
-                                     for i in range(3)], axis=-1), axis=-1)
-    distance = np.where(inside, 0.0, edge_distance)
-    best = np.argmin(distance, axis=1)
-    rows = np.arange(len(points))
-    tri = triangles[cand[rows, best]]
-    weights = lam[rows, best]
-    return sp.csr_matrix((weights.ravel(), (np.repeat(rows, 3), tri.ravel())), shape=(len(points), len(vertices)))
+    distance = np.min(np.stack([_point_segment_distance(p, cc[..., i, :], cc[..., (i + 1) % 3, :])
+                                for i in range(3)], axis=-1), axis=-1)
+    distance = np.where(inside, 0.0, distance)
+    blend = 1.0 / np.maximum(distance, 1e-12) ** 2
+    contained = np.flatnonzero(inside.any(axis=1))
+    blend[contained] = 0.0  # inside: exactly one containing triangle
+    blend[contained, np.argmax(inside[contained], axis=1)] = 1.0
+    blend /= blend.sum(axis=1, keepdims=True)
+    weights = (blend[..., None] * lam).reshape(len(points), -1)
+    rows = np.repeat(np.arange(len(points)), 3 * k)
+    return sp.csr_matrix((weights.ravel(), (rows, triangles[cand].ravel())), shape=(len(points), len(vertices)))

@@ -1,10 +1,20 @@
-"""Blender operators: thin glue that validates, calls modal_core, and writes results."""
+"""Blender operators: thin glue that validates, calls modal_core, and writes results.
+
+`properties` (the data a .blend keeps) registers first; the operator modules after it.
+"""
 import bpy
 
-classes = ()
+from . import drive, modes, properties, render
+
+classes = (
+    *modes.classes,
+    *drive.classes,
+    *render.classes,
+)
 
 
 def register():
+    properties.register()
     for cls in classes:
         bpy.utils.register_class(cls)
 
@@ -12,3 +22,4 @@ def register():
 def unregister():
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)
+    properties.unregister()

@@ -1,14 +1,18 @@
-"""Blender panels: thin glue that validates, calls modal_core, and writes results."""
+"""Blender panels: the sidebar tab and the Show Parts viewport overlay."""
 import bpy
 
-classes = ()
+from . import overlay, sidebar
+
+classes = sidebar.classes
 
 
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
+    overlay.register()
 
 
 def unregister():
+    overlay.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

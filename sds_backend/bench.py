@@ -8,12 +8,12 @@ Prints a table and then the same numbers as JSON (`--json`: the JSON alone).
 from __future__ import annotations
 
 import argparse
-import ctypes
 import gc
 import json
 import platform
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -120,12 +120,11 @@ def time_step(render, frames, target, repeats: int, warmup: int) -> list[float]:
     return seconds
 
 
-def peak_memory_mb(render, frames, target) -> float | None:
-    """Peak memory of one forward + backward above what was in use before it, in MB.
+def peak_memory_mb(render, frames, target) -> float:
+    """Peak of tensor memory allocated during one forward + backward, above what was live before, in MB.
 
-    CUDA: the caching allocator's peak. CPU (Linux): the process's resident high-water mark after
-    handing freed memory back to the system (`malloc_trim`) and resetting the mark (clear_refs).
-    Elsewhere: None.
+    CUDA: the caching allocator's peak statistic. CPU: the running total of torch's allocations as
+    its profiler records them (process RSS would also count memory the C allocator keeps cached).
     """
     device = frames.device
     gc.collect()
@@ -136,23 +135,14 @@ def peak_memory_mb(render, frames, target) -> float | None:
         _step(render, frames, target)
         torch.cuda.synchronize(device)
         return (torch.cuda.max_memory_allocated(device) - before) / 2 ** 20
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-        Path("/proc/self/clear_refs").write_text("5")
-    except OSError:
-        return None
-    before = _proc_status_kb("VmRSS")
-    _step(render, frames, target)
-    return (_proc_status_kb("VmHWM") - before) / 1024
-
-
-def _proc_status_kb(field: str) -> int:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith(field + ":"):
-            return int(line.split()[1])
-    raise OSError(f"/proc/self/status has no {field}")
+    with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU], profile_memory=True) as profile:
+        _step(render, frames, target)
+    with tempfile.TemporaryDirectory() as folder:
+        trace = Path(folder) / "trace.json"
+        profile.export_chrome_trace(str(trace))
+        events = json.loads(trace.read_text())["traceEvents"]
+    totals = [event["args"]["Total Allocated"] for event in events if event.get("name") == "[memory]"]
+    return max(totals, default=0) / 2 ** 20
 
 
 def device_name(device: torch.device) -> str:
@@ -166,47 +156,80 @@ def device_name(device: torch.device) -> str:
     return f"{model or 'CPU'}, {torch.get_num_threads()} threads"
 
 
+# The issue's goals for the raster benchmark: 16 frames of a real glyph at 320², forward + backward.
+RASTER_GOALS = {"speedup_vs_baseline": 20.0, "median_s": {"cpu": 0.15, "cuda": 0.003}, "peak_memory_mb": 200.0}
+
+
 def bench_raster(args) -> dict:
+    """Ours and the baseline on the same frames at `args.pieces` per segment, and ours at its default."""
     device = torch.device(args.device)
-    frames, topology = wobbling_frames(Path(args.font) if args.font else default_font_path(), args.glyph,
-                                       args.frames, torch.float32, device)
-    size = args.size
+    font = Path(args.font) if args.font else default_font_path()
+    frames, topology = wobbling_frames(font, args.glyph, args.frames, torch.float32, device)
+    size, pieces = args.size, args.pieces
     target = torch.rand(args.frames, size, size, generator=torch.Generator().manual_seed(0)).to(device)
-    renderers = {
-        "area coverage (ours)": (lambda f: coverage(f, topology, size, size), args.repeats, 2),
-        "soft SDF baseline": (lambda f: soft_coverage(f, topology, size, size), args.baseline_repeats, 0),
-    }
+
+    def ours(f, pieces_per_segment=pieces):
+        return coverage(f, topology, size, size, pieces_per_segment=pieces_per_segment)
+
+    def baseline(f):
+        return soft_coverage(f, topology, size, size, pieces_per_segment=pieces)
+
+    renderers = [  # name, render, pieces per segment, repeats, warm-up runs
+        ("area coverage (ours)", ours, pieces, args.repeats, 2),
+        ("soft SDF baseline", baseline, pieces, args.baseline_repeats, 0),
+        ("ours at its default", lambda f: ours(f, PIECES_PER_SEGMENT), PIECES_PER_SEGMENT, args.repeats, 2),
+    ]
     with torch.no_grad():
-        agreement = float((renderers["area coverage (ours)"][0](frames)
-                           - renderers["soft SDF baseline"][0](frames)).abs().mean())
+        difference = float((ours(frames) - baseline(frames)).abs().mean())
     rows = []
-    for name, (render, repeats, warmup) in renderers.items():
+    for name, render, pieces_per_segment, repeats, warmup in renderers:
         seconds = time_step(render, frames, target, repeats, warmup)
-        rows.append({"renderer": name, "median_s": statistics.median(seconds), "min_s": min(seconds),
-                     "repeats": repeats, "peak_memory_mb": peak_memory_mb(render, frames, target)})
-    ours, baseline = rows
+        rows.append({"renderer": name, "pieces_per_frame": topology.num_segments * pieces_per_segment,
+                     "median_s": statistics.median(seconds), "min_s": min(seconds), "repeats": repeats,
+                     "peak_memory_mb": peak_memory_mb(render, frames, target)})
+    speedup = rows[1]["median_s"] / rows[0]["median_s"]
+    goals_met = {
+        "speedup_vs_baseline": speedup >= RASTER_GOALS["speedup_vs_baseline"],
+        "median_s": rows[0]["median_s"] <= RASTER_GOALS["median_s"][device.type],
+        "peak_memory_mb": rows[0]["peak_memory_mb"] <= RASTER_GOALS["peak_memory_mb"],
+    }
     return {
-        "benchmark": "raster: forward + backward (mean squared error to a fixed image)",
-        "device": device_name(device), "torch": torch.__version__,
-        "glyph": args.glyph, "font": Path(args.font).name if args.font else default_font_path().name,
+        "benchmark": "raster", "step": "forward + backward of the mean squared error to a fixed image",
+        "device": device_name(device), "torch": torch.__version__, "font": font.name, "glyph": args.glyph,
         "frames": args.frames, "canvas": [size, size], "segments_per_frame": topology.num_segments,
-        "pieces_per_frame": topology.num_segments * PIECES_PER_SEGMENT,
-        "rows": rows, "speedup_vs_baseline": baseline["median_s"] / ours["median_s"],
-        "mean_abs_difference_of_images": agreement,
+        "rows": rows, "speedup_vs_baseline": speedup, "mean_abs_difference_of_images": difference,
+        "goals": {"speedup_vs_baseline": RASTER_GOALS["speedup_vs_baseline"],
+                  "median_s": RASTER_GOALS["median_s"][device.type],
+                  "peak_memory_mb": RASTER_GOALS["peak_memory_mb"]},
+        "goals_met": goals_met,
     }
 
 
-def print_table(report: dict) -> None:
-    print(f"{report['benchmark']}\n{report['frames']} frames of {report['glyph']!r} ({report['font']}) at "
-          f"{report['canvas'][0]} × {report['canvas'][1]}, {report['pieces_per_frame']} pieces per frame, "
-          f"on {report['device']}, torch {report['torch']}")
-    print(f"{'renderer':<24}{'median':>12}{'min':>12}{'repeats':>9}{'peak memory':>14}")
+def print_raster_table(report: dict) -> None:
+    print(f"raster: {report['step']}; {report['frames']} frames of {report['glyph']!r} ({report['font']}, "
+          f"{report['segments_per_frame']} cubic segments) at {report['canvas'][0]} × {report['canvas'][1]}")
+    print(f"on {report['device']}, torch {report['torch']}")
+    print(f"{'renderer':<24}{'pieces/frame':>13}{'median':>12}{'min':>12}{'repeats':>9}{'peak memory':>13}")
     for row in report["rows"]:
-        memory = "n/a" if row["peak_memory_mb"] is None else f"{row['peak_memory_mb']:.0f} MB"
-        print(f"{row['renderer']:<24}{row['median_s'] * 1e3:>9.1f} ms{row['min_s'] * 1e3:>9.1f} ms"
-              f"{row['repeats']:>9}{memory:>14}")
-    print(f"ours is {report['speedup_vs_baseline']:.0f}× faster than the baseline; the two images differ by "
+        print(f"{row['renderer']:<24}{row['pieces_per_frame']:>13}{row['median_s'] * 1e3:>9.1f} ms"
+              f"{row['min_s'] * 1e3:>9.1f} ms{row['repeats']:>9}{row['peak_memory_mb']:>10.0f} MB")
+    goals, met = report["goals"], report["goals_met"]
+    print(f"ours is {report['speedup_vs_baseline']:.0f}× faster than the baseline (goal ≥ "
+          f"{goals['speedup_vs_baseline']:.0f}×); the images differ by "
           f"{report['mean_abs_difference_of_images']:.4f} per pixel on average")
+    print("goals: " + ", ".join(f"{name} {'met' if ok else 'MISSED'}" for name, ok in met.items()))
+
+
+def run_raster(args) -> int:
+    if args.device == "cuda" and not torch.cuda.is_available():
+        print(f"--device cuda: this torch ({torch.__version__}) sees no CUDA GPU; "
+              "run with --device cpu or install a CUDA build of torch", file=sys.stderr)
+        return 2
+    report = bench_raster(args)
+    if not args.json:
+        print_raster_table(report)
+    print(json.dumps(report, indent=2 if args.json else None))
+    return 0
 
 
 def main(argv=None) -> int:
@@ -219,19 +242,13 @@ def main(argv=None) -> int:
     raster.add_argument("--font", default=None, help="font file (default: the bundled bank's first face)")
     raster.add_argument("--frames", type=int, default=16)
     raster.add_argument("--size", type=int, default=320)
+    raster.add_argument("--pieces", type=int, default=16,
+                        help="pieces per segment for both renderers (16: B's 25 segments make 400 per frame)")
     raster.add_argument("--repeats", type=int, default=20)
     raster.add_argument("--baseline-repeats", type=int, default=3)
+    raster.set_defaults(run=run_raster)
     args = parser.parse_args(argv)
-
-    if args.device == "cuda" and not torch.cuda.is_available():
-        print(f"--device {args.device}: this torch ({torch.__version__}) sees no CUDA GPU; "
-              "run with --device cpu or install a CUDA build of torch", file=sys.stderr)
-        return 2
-    report = bench_raster(args)
-    if not args.json:
-        print_table(report)
-    print(json.dumps(report, indent=None if not args.json else 2))
-    return 0
+    return args.run(args)
 
 
 if __name__ == "__main__":

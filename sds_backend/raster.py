@@ -27,6 +27,8 @@ How (the method of font rasterizers such as font-rs and stb_truetype):
 
 Geometry left of the canvas still carries its winding to the row (its pieces are clamped onto
 x = 0); geometry right of the canvas, above it or below it contributes nothing and is dropped.
+Memory is bounded: a batch that would cut into more than `MAX_PIECES_PER_CHUNK` cell pieces is
+rasterized a few frames at a time under activation checkpointing.
 """
 from __future__ import annotations
 
@@ -39,17 +41,18 @@ from torch.utils.checkpoint import checkpoint
 
 FILL_RULES = ("nonzero", "evenodd")
 
-# Pieces per cubic when flattening: on a 192 px glyph a piece is a few pixels long and strays from
-# the curve by well under 0.01 px.
-PIECES_PER_SEGMENT = 16
+# Pieces per cubic when flattening. A piece's chord strays from the curve by about 1 / pieces² of the
+# segment's bend: at 32, round letters 192 px tall stay within 0.01 of the curve's coverage (at 16,
+# 0.04). The cost hardly depends on it: cutting pieces at pixel lines dominates.
+PIECES_PER_SEGMENT = 32
 
 # A gap of g px between a segment's end and the next segment's start leaks at most g of coverage
 # into the pixels right of it; this keeps float32 round-off of a shared point legal and real gaps out.
 CLOSURE_TOLERANCE_PX = 1e-3
 
 # Frames are rasterized in chunks of at most this many cell pieces (step 2), each chunk under
-# activation checkpointing, when a batch would need more: about 200 MB of forward + backward state.
-# A glyph on a 320 px canvas needs about 3 000 pieces per frame; the bound matters for outlines an
+# activation checkpointing, when a batch would need more: about 100 MB of forward + backward state.
+# A glyph on a 320 px canvas needs about 2 000 pieces per frame; the bound matters for outlines an
 # optimizer has crumpled or blown up.
 MAX_PIECES_PER_CHUNK = 1_000_000
 
@@ -264,8 +267,9 @@ def _split_at_integer_lines(starts: torch.Tensor, ends: torch.Tensor, axis: int,
     a0, a1 = starts[:, axis].detach(), ends[:, axis].detach()
     first, last, count = _integer_crossings(torch.minimum(a0, a1), torch.maximum(a0, a1), upper)
     index = torch.arange(n, device=starts.device)
+    num_crossings = int(count.sum())  # the one host sync of the split
 
-    crossing_owner = torch.repeat_interleave(index, count)
+    crossing_owner = torch.repeat_interleave(index, count, output_size=num_crossings)
     first_crossing = torch.cumsum(count, 0) - count
     rank = torch.arange(crossing_owner.shape[0], device=starts.device) - first_crossing[crossing_owner]
     line = torch.where((a1 > a0)[crossing_owner], first[crossing_owner] + rank, last[crossing_owner] - rank)
@@ -276,8 +280,8 @@ def _split_at_integer_lines(starts: torch.Tensor, ends: torch.Tensor, axis: int,
     crossings = torch.stack((line, interpolated) if axis == 0 else (interpolated, line), dim=1)
 
     # piece i becomes count[i] + 1 pieces: start → crossing 0 → … → crossing count[i] - 1 → end
-    owner = torch.repeat_interleave(index, count + 1)
-    part = torch.arange(owner.shape[0], device=starts.device) - (torch.cumsum(count + 1, 0) - count - 1)[owner]
+    owner = torch.repeat_interleave(index, count + 1, output_size=n + num_crossings)
+    part = torch.arange(owner.shape[0], device=starts.device) - first_crossing[owner] - owner
     table = torch.cat([starts, ends, crossings])
     crossing_slot = 2 * n + first_crossing[owner] + part
     start_slot = torch.where(part == 0, owner, crossing_slot - 1)
@@ -292,20 +296,34 @@ def _winding_integral(pieces: torch.Tensor, height: int, width: int) -> torch.Te
     starts, ends = pieces[:, :, 0].reshape(-1, 2), pieces[:, :, 1].reshape(-1, 2)
 
     starts, ends, owner = _split_at_integer_lines(starts, ends, axis=1, upper=height)
+    # Pieces above or below the canvas touch no pixel. Row `height` stays: a piece lying on the
+    # canvas's bottom line borders the last row (see `on_row_line`).
     row = torch.floor(0.5 * (starts[:, 1] + ends[:, 1]).detach())
-    on_canvas = (row >= 0) & (row < height)  # pieces above or below the canvas touch no pixel
-    starts, ends, frame, row = starts[on_canvas], ends[on_canvas], frame[owner][on_canvas], row[on_canvas]
+    kept = torch.nonzero((row >= 0) & (row <= height)).squeeze(1)  # one host sync, not one per tensor
+    starts, ends, frame, row = starts[kept], ends[kept], frame[owner[kept]], row[kept]
 
     starts, ends, owner = _split_at_integer_lines(starts, ends, axis=0, upper=width)
-    frame, row = frame[owner], row[owner].long()
+    frame, row = frame[owner], row[owner]
+    # A piece lying on a pixel line borders two cells. Its contribution has the same value seen from
+    # either, but each side gives a different one-sided derivative; count it half in each, so its
+    # gradient is their mean (what central differences measure) instead of vanishing when the side
+    # it was assigned to is empty. Fonts put whole edges on pixel lines (`canvas_transform` sets the
+    # baseline and cap height on whole pixels).
+    s, e = starts.detach(), ends.detach()
+    on_row_line = (s[:, 1] == e[:, 1]) & (s[:, 1] == torch.floor(s[:, 1]))
+    on_col_line = (s[:, 0] == e[:, 0]) & (s[:, 0] == torch.floor(s[:, 0]))
+    rows = torch.stack([row, row - on_row_line.to(row.dtype)])
     mid_x = 0.5 * (starts[:, 0] + ends[:, 0])
+    col = torch.floor(mid_x.detach())
     # Left of the canvas a piece clamps onto x = 0 (col 0, f = 0): it keeps its whole cover for the
     # row. Right of it, col W - 1 with f = 1 puts everything in the spare column W, which is dropped.
-    col = torch.floor(mid_x.detach()).clamp(0, width - 1)
-    f = mid_x.clamp(0, width) - col
-    dy = ends[:, 1] - starts[:, 1]
+    cols = torch.stack([col, col - on_col_line.to(col.dtype)]).clamp(0, width - 1)
+    f = mid_x.clamp(0, width) - cols
+    on_canvas = (rows >= 0) & (rows < height)
+    dy = torch.where(on_canvas, 0.5 * (ends[:, 1] - starts[:, 1]), 0.0)
 
-    cell = (frame * height + row) * (width + 1) + col.long()
+    cell = (frame * height + rows.clamp(0, height - 1).long()) * (width + 1) + cols.long()
     accumulated = torch.zeros(num_frames * height * (width + 1), dtype=pieces.dtype, device=pieces.device)
-    accumulated = accumulated.index_add(0, torch.cat([cell, cell + 1]), torch.cat([dy - dy * f, dy * f]))
+    accumulated = accumulated.index_add(0, torch.cat([cell, cell + 1]).reshape(-1),
+                                        torch.cat([dy - dy * f, dy * f]).reshape(-1))
     return accumulated.view(num_frames, height, width + 1)[:, :, :width].cumsum(dim=2)

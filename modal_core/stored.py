@@ -1,0 +1,86 @@
+"""A letter's basis as plain arrays and strings: what a .blend file keeps, and what it gives back.
+
+Blender keeps custom (ID) properties in the file: flat numeric arrays, strings, lists of strings
+and nested dicts of those. `StoredBasis.to_record` writes exactly that; `from_record` reads it
+back without the solver, so a saved file carries its modes (mesh, fields, part weights, the
+canvas transform, every mode's name and kind) and the part of every curve point.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .basis import ModalBasis, ModeInfo
+from .outline import CanvasTransform
+from .parts import PART_COLOURS
+
+RECORD_VERSION = 1
+
+
+@dataclass
+class StoredBasis:
+    letter: str
+    transform: CanvasTransform  # source units -> canvas px
+    vertices: np.ndarray  # (N, 2) canvas px
+    triangles: np.ndarray  # (T, 3)
+    fields: np.ndarray  # (2N, n_modes) canvas px per unit α
+    weights: np.ndarray  # (P, N) part weights w_r
+    part_names: list[str]
+    modes: list[ModeInfo]
+    point_parts: np.ndarray  # (K,) part index of every curve control point, in spline order
+
+    @classmethod
+    def from_basis(cls, basis: ModalBasis, points: np.ndarray) -> "StoredBasis":
+        """`points`: the curve's control points (source units), labelled with their part."""
+        labels = basis.partition.label_points(basis.transform.to_canvas(np.asarray(points, float)))
+        return cls(basis.letter or "", basis.transform, basis.mesh.vertices, basis.mesh.triangles, basis.fields,
+                   basis.partition.weights, list(basis.partition.names), list(basis.modes), labels)
+
+    def to_record(self) -> dict:
+        t = self.transform
+        return {
+            "version": RECORD_VERSION,
+            "letter": self.letter,
+            "transform": [t.scale, t.tx, t.ty],
+            "vertices": np.ascontiguousarray(self.vertices, float).ravel(),
+            "triangles": np.ascontiguousarray(self.triangles, np.int32).ravel(),
+            "fields": np.ascontiguousarray(self.fields, float).ravel(),
+            "weights": np.ascontiguousarray(self.weights, float).ravel(),
+            "part_names": list(self.part_names),
+            "point_parts": np.ascontiguousarray(self.point_parts, np.int32),
+            "mode_names": [m.name for m in self.modes],
+            "mode_parts": [m.part for m in self.modes],
+            "mode_kinds": [m.kind for m in self.modes],
+            "mode_layers": [m.layer for m in self.modes],
+            "eigenvalues": np.array([m.eigenvalue for m in self.modes], float),
+            "retained": np.array([m.retained for m in self.modes], float),
+        }
+
+    @classmethod
+    def from_record(cls, record) -> "StoredBasis":
+        """From `to_record`'s dict or Blender's IDPropertyGroup of it."""
+        version = int(record["version"])
+        if version != RECORD_VERSION:
+            raise ValueError(f"stored basis version {version} is not {RECORD_VERSION}; recompute the modes")
+        vertices = np.asarray(record["vertices"], float).reshape(-1, 2)
+        modes = [ModeInfo(*info, float(lam), float(kept)) for *info, lam, kept in zip(
+            record["mode_names"], record["mode_parts"], record["mode_kinds"], record["mode_layers"],
+            np.asarray(record["eigenvalues"]), np.asarray(record["retained"]))]
+        return cls(str(record["letter"]), CanvasTransform(*(float(v) for v in record["transform"])), vertices,
+                   np.asarray(record["triangles"], np.int64).reshape(-1, 3),
+                   np.asarray(record["fields"], float).reshape(2 * len(vertices), len(modes)),
+                   np.asarray(record["weights"], float).reshape(-1, len(vertices)),
+                   [str(n) for n in record["part_names"]], modes, np.asarray(record["point_parts"], np.int64))
+
+    def mesh_displaced(self, alpha: np.ndarray) -> np.ndarray:
+        """The mesh vertices (N, 2) in source units with the modes at α (canvas px)."""
+        moved = self.vertices + (self.fields @ np.asarray(alpha, float)).reshape(-1, 2)
+        return self.transform.from_canvas(moved)
+
+    def vertex_colours(self) -> np.ndarray:
+        """RGB (N, 3) in 0..1: each part's colour, blended by the part weights across joints."""
+        palette = np.array([[int(c[i:i + 2], 16) / 255 for i in (1, 3, 5)] for c in PART_COLOURS])
+        colours = palette[np.arange(len(self.part_names)) % len(palette)]
+        w = self.weights / np.maximum(self.weights.sum(axis=0), 1e-12)
+        return w.T @ colours

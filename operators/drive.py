@@ -1,0 +1,119 @@
+"""Play the modes: presets, Apply/Remove Drive (sine drivers), Bake/Unbake (keyframes)."""
+import bpy
+from bpy.props import EnumProperty, IntProperty
+
+from ..modal_core.drive import phase_groups
+from ..modal_core.presets import PRESETS, preset_drive
+from . import animation
+from .modes import modal_object
+
+
+class _ModalOperator:
+    """Shared poll: these operators act on the active modal curve."""
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if modal_object(context) is None:
+            cls.poll_message_set("Select a curve made by Compute Modes")
+            return False
+        return True
+
+
+class MKT_OT_apply_preset(_ModalOperator, bpy.types.Operator):
+    """Fill the drive with a preset motion and play it"""
+    bl_idname = "mkt.apply_preset"
+    bl_label = "Apply Preset"
+
+    preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()])
+    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
+
+    def invoke(self, context, event):
+        letter = modal_object(context).modal_letter
+        self.preset, self.seed = letter.preset, letter.seed
+        return self.execute(context)
+
+    def execute(self, context):
+        obj = modal_object(context)
+        letter = obj.modal_letter
+        # Drivers off first, so filling the settings does not rewrite them at every field.
+        animation.remove_drivers(obj)
+        animation.unbake(obj)
+        drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed)
+        for mode, amplitudes in zip(letter.modes, drive.amplitudes):
+            mode.amplitudes = amplitudes
+        phase = dict(zip(phase_groups(letter.modes)[1], drive.phases))
+        for part in letter.parts:
+            part.phase = phase[part.name]
+        letter.whole_phase = phase.get("whole", 0.0)
+        letter.preset, letter.seed = self.preset, self.seed
+        animation.write_drivers(obj)
+        self.report({'INFO'}, f"{self.preset.title()}: {PRESETS[self.preset]}")
+        return {'FINISHED'}
+
+
+class MKT_OT_apply_drive(_ModalOperator, bpy.types.Operator):
+    """Play the drive: one sine driver per shape key (a simple expression: no Python, no Auto Run needed)"""
+    bl_idname = "mkt.apply_drive"
+    bl_label = "Apply Drive"
+
+    def execute(self, context):
+        obj = modal_object(context)
+        animation.unbake(obj)
+        animation.write_drivers(obj)
+        return {'FINISHED'}
+
+
+class MKT_OT_remove_drive(_ModalOperator, bpy.types.Operator):
+    """Remove the drivers and baked keyframes: the sliders are yours again, at rest"""
+    bl_idname = "mkt.remove_drive"
+    bl_label = "Remove Drive"
+
+    def execute(self, context):
+        animation.clear(modal_object(context))
+        return {'FINISHED'}
+
+
+class MKT_OT_bake_drive(_ModalOperator, bpy.types.Operator):
+    """Bake the drive to keyframes over one loop, repeated by a Cycles modifier"""
+    bl_idname = "mkt.bake_drive"
+    bl_label = "Bake"
+
+    def execute(self, context):
+        obj = modal_object(context)
+        animation.bake(obj)
+        context.scene.frame_set(context.scene.frame_current)  # show the baked values now
+        letter = obj.modal_letter
+        self.report({'INFO'}, f"Baked {len(letter.modes)} shape keys over frames {letter.start_frame}-"
+                              f"{letter.start_frame + letter.loop_frames}")
+        return {'FINISHED'}
+
+
+class MKT_OT_unbake_drive(_ModalOperator, bpy.types.Operator):
+    """Back from keyframes to the live sine drivers"""
+    bl_idname = "mkt.unbake_drive"
+    bl_label = "Unbake"
+
+    @classmethod
+    def poll(cls, context):
+        if not super().poll(context):
+            return False
+        if not animation.is_baked(modal_object(context)):
+            cls.poll_message_set("Nothing is baked")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = modal_object(context)
+        animation.unbake(obj)
+        animation.write_drivers(obj)
+        return {'FINISHED'}
+
+
+classes = (
+    MKT_OT_apply_preset,
+    MKT_OT_apply_drive,
+    MKT_OT_remove_drive,
+    MKT_OT_bake_drive,
+    MKT_OT_unbake_drive,
+)

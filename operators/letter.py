@@ -1,0 +1,187 @@
+"""From a text object to a modal curve object: the outline Blender draws, its checks, the curve
+with one shape key per mode, and the stored basis.
+
+Text objects cannot hold shape keys, so the modes go on a new curve object that copies the
+text's curve settings (fill, extrude, bevel, offset, resolution…), materials and transform. The
+outline is the one Blender itself draws (`to_curve`), so every font works, the built-in one too.
+"""
+import bpy
+import numpy as np
+
+from ..modal_core.basis import ModalBasis
+from ..modal_core.curve_modes import bezier_displacements
+from ..modal_core.outline import Outline
+from ..modal_core.stored import StoredBasis
+from ..modal_core.timeline import KEY_UNIT, SLIDER_LIMIT
+
+# A Unicode noncharacter: no font maps it, so Blender draws what the font draws for a missing glyph.
+NONCHARACTER = "\uffff"
+BASIS_KEY = "Basis"
+BEZIER_ATTRIBUTES = ("co", "handle_left", "handle_right")  # the order of every per-point array here
+
+
+class LetterError(Exception):
+    """The text cannot become a modal letter; the message says why and what to do."""
+
+
+def the_letter(body: str) -> str:
+    """The one character a text object holds (surrounding white space is fine)."""
+    if body == "":
+        raise LetterError("The text is empty: type one letter into the text object (Tab, type, Tab)")
+    letter = body.strip()
+    if letter == "":
+        raise LetterError("The text holds only spaces: type one letter into it")
+    if len(letter) > 1:
+        raise LetterError(f"The text holds {len(letter)} characters ({letter!r}); one letter per object "
+                          "for now: make one text object per letter")
+    return letter
+
+
+def _spline_arrays(curve):
+    """Per Bézier spline: co, handle_left, handle_right, each (n, 3)."""
+    out = []
+    for spline in curve.splines:
+        arrays = []
+        for attr in BEZIER_ATTRIBUTES:
+            flat = np.empty(3 * len(spline.bezier_points))
+            spline.bezier_points.foreach_get(attr, flat)
+            arrays.append(flat.reshape(-1, 3))
+        out.append(arrays)
+    return out
+
+
+def _splines_of(obj, depsgraph):
+    """(co, handle_left, handle_right) as (n, 2) arrays per spline of what Blender draws for `obj`."""
+    evaluated = obj.evaluated_get(depsgraph)  # the object itself when it is in no scene (the probe)
+    splines = [tuple(a[:, :2] for a in arrays) for arrays in _spline_arrays(evaluated.to_curve(depsgraph))]
+    evaluated.to_curve_clear()
+    return splines
+
+
+def text_outline(text, letter: str, depsgraph) -> Outline:
+    """The letter's outline in the text object's local space, checked for ink and for its glyph."""
+    splines = _splines_of(text, depsgraph)
+    if not splines:
+        raise LetterError(f"{letter!r} draws no ink in this font: pick a letter with a visible shape")
+    if _draws_missing_glyph(text, splines, depsgraph):
+        raise LetterError(f"The font {text.data.font.name!r} has no glyph for {letter!r} (U+{ord(letter):04X}); "
+                          "Blender shows its placeholder instead. Choose another font or letter")
+    return Outline.from_bezier_points(
+        splines, fill_rule="evenodd",  # what Blender's own 2D fill does with nested contours
+        source={"font": text.data.font.filepath, "char": letter})
+
+
+def _draws_missing_glyph(text, splines, depsgraph) -> bool:
+    """Blender draws a placeholder for a glyph the font lacks (a box, or a box with the code in
+    it); the same placeholder's frame appears for a noncharacter, which no font has."""
+    probe_data = text.data.copy()
+    probe_data.body = NONCHARACTER
+    probe = bpy.data.objects.new("modal probe", probe_data)
+    placeholder = _splines_of(probe, depsgraph)
+    bpy.data.objects.remove(probe)
+    bpy.data.curves.remove(probe_data)
+    return any(a[0].shape == b[0].shape and np.allclose(a[0], b[0], atol=1e-6) for a in splines for b in placeholder)
+
+
+def _curve_settings():
+    """Every writable Curve setting that a text shares with a curve (ID bookkeeping aside)."""
+    id_props = {p.identifier for p in bpy.types.ID.bl_rna.properties}
+    return [p.identifier for p in bpy.types.Curve.bl_rna.properties
+            if not p.is_readonly and p.identifier not in id_props and not p.identifier.startswith("texspace_")]
+
+
+def _new_curve(text, name: str, outline: Outline, overrides: dict):
+    curve = bpy.data.curves.new(name, 'CURVE')
+    for setting in _curve_settings():
+        setattr(curve, setting, overrides.get(setting, getattr(text.data, setting)))
+    for material in text.data.materials:
+        curve.materials.append(material)
+    for co, left, right in outline.to_bezier_points():
+        spline = curve.splines.new('BEZIER')
+        spline.bezier_points.add(len(co) - 1)
+        spline.use_cyclic_u = True
+        for attr, xy in zip(BEZIER_ATTRIBUTES, (co, left, right)):
+            spline.bezier_points.foreach_set(attr, np.column_stack([xy, np.zeros(len(xy))]).ravel())
+        for point in spline.bezier_points:
+            # Shape keys move handles on their own; Blender must not recompute them.
+            point.handle_left_type = point.handle_right_type = 'FREE'
+    return curve
+
+
+def _new_object(text, name: str, curve):
+    obj = bpy.data.objects.new(name, curve)
+    for collection in text.users_collection:
+        collection.objects.link(obj)
+    obj.parent, obj.parent_type, obj.parent_bone = text.parent, text.parent_type, text.parent_bone
+    obj.matrix_parent_inverse = text.matrix_parent_inverse.copy()
+    obj.rotation_mode = text.rotation_mode
+    obj.matrix_basis = text.matrix_basis.copy()
+    for slot, text_slot in zip(obj.material_slots, text.material_slots):
+        if text_slot.link == 'OBJECT':
+            slot.link, slot.material = 'OBJECT', text_slot.material
+    return obj
+
+
+def _add_mode_keys(obj, letter: str, basis: ModalBasis, outline: Outline, rest: np.ndarray) -> None:
+    """Basis key, then one key per mode: the points and handles moved by the mode at α = KEY_UNIT."""
+    per_contour = bezier_displacements(basis, outline)
+    # co of every spline, then handle_left, then handle_right: the order of `rest`.
+    moved = KEY_UNIT * np.concatenate([np.concatenate([c[i] for c in per_contour]) for i in range(3)])
+    n = len(rest) // 3
+    obj.shape_key_add(name=BASIS_KEY, from_mix=False)
+    for m, mode in enumerate(basis.modes):
+        kb = obj.shape_key_add(name=f"{letter}.{mode.name}", from_mix=False)
+        kb.slider_min, kb.slider_max = -SLIDER_LIMIT, SLIDER_LIMIT
+        shifted = rest.copy()
+        shifted[:, :2] += moved[:, :, m]
+        for i, attr in enumerate(BEZIER_ATTRIBUTES):
+            kb.data.foreach_set(attr, shifted[i * n:(i + 1) * n].ravel())
+
+
+def control_points(curve) -> np.ndarray:
+    """All Bézier points' co, then handle_left, then handle_right: (3n, 3), in spline order."""
+    per_spline = _spline_arrays(curve)
+    return np.concatenate([np.concatenate([arrays[i] for arrays in per_spline]) for i in range(3)])
+
+
+def modal_objects_of(text):
+    return [obj for obj in bpy.data.objects if obj.modal_letter.source == text]
+
+
+def remove_modal_object(obj) -> None:
+    curve = obj.data
+    key = curve.shape_keys
+    action = key.animation_data.action if key and key.animation_data else None
+    bpy.data.objects.remove(obj)
+    if curve.users == 0:
+        bpy.data.curves.remove(curve)  # frees its shape keys and their drivers with it
+    if action is not None and action.users == 0:
+        bpy.data.actions.remove(action)
+
+
+def make_modal_letter(context, text, letter: str, basis: ModalBasis, outline: Outline, overrides: dict):
+    """The curve object with the modes as shape keys, its drive settings and stored basis.
+
+    `overrides`: curve settings that differ from the text's. Replaces the object an earlier run
+    made from the same text (keeping its name).
+    """
+    earlier = modal_objects_of(text)
+    name = earlier[0].name if earlier else f"{text.name} Modes"
+    for obj in earlier:
+        remove_modal_object(obj)
+    curve = _new_curve(text, name, outline, overrides)
+    obj = _new_object(text, name, curve)
+    rest = control_points(curve)
+    _add_mode_keys(obj, letter, basis, outline, rest)
+
+    settings = obj.modal_letter
+    settings.source, settings.letter = text, letter
+    settings.start_frame = context.scene.frame_start
+    for part in basis.partition.names:
+        settings.parts.add().name = part
+    for mode in basis.modes:
+        item = settings.modes.add()
+        item.name, item.part, item.kind, item.layer = mode.name, mode.part, mode.kind, mode.layer
+        item.key = f"{letter}.{mode.name}"
+    settings["basis"] = StoredBasis.from_basis(basis, rest[:len(rest) // 3, :2]).to_record()
+    return obj

@@ -1,0 +1,120 @@
+"""Compute Modes on a text object; reset the sliders."""
+import time
+import warnings
+
+import bpy
+
+from ..modal_core.basis import compute_basis
+from ..modal_core.errors import ModalCoreError
+from ..modal_core.subdivide import ELEMENT_FRACTION, element_size, resolution_after, subdivide_to_length
+from . import animation
+from .letter import LetterError, make_modal_letter, text_outline, the_letter
+
+
+def source_text(obj):
+    """The text object Compute Modes reads: the active text, or the one a modal curve came from."""
+    if obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal:
+        return obj.modal_letter.source
+    return obj
+
+
+def modal_object(context):
+    obj = context.active_object
+    return obj if obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal else None
+
+
+def _uneditable(obj):
+    if obj.library is not None:
+        return f"'{obj.name}' is linked from {obj.library.filepath}; make it local first (Object > Relations)"
+    if obj.override_library is not None:
+        return f"'{obj.name}' is a library override; make it local first (Object > Library Override)"
+    return None
+
+
+class MKT_OT_compute_modes(bpy.types.Operator):
+    """Compute the letter's vibration modes: a curve object with one shape key per mode"""
+    bl_idname = "mkt.compute_modes"
+    bl_label = "Compute Modes"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None:
+            cls.poll_message_set("No active object: select a text object holding one letter")
+            return False
+        text = source_text(obj)
+        if text is None:
+            cls.poll_message_set(f"'{obj.name}' has lost the text object it was computed from")
+            return False
+        if text.type != 'FONT':
+            cls.poll_message_set(f"'{obj.name}' is a {obj.type.lower()} object; Compute Modes works on a text "
+                                 "object holding one letter (Add > Text)")
+            return False
+        reason = _uneditable(text)
+        if reason:
+            cls.poll_message_set(reason)
+            return False
+        return True
+
+    def execute(self, context):
+        start = time.perf_counter()
+        text = source_text(context.active_object)
+        try:
+            letter = the_letter(text.data.body)
+            outline = text_outline(text, letter, context.evaluated_depsgraph_get())
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                basis = compute_basis(outline, letter)
+            # Every segment at most half a mesh element long, so the modes bend it; fewer samples per
+            # (shorter) segment keep the drawing as fine as the text's and a frame change cheap.
+            max_length = ELEMENT_FRACTION * element_size(basis.mesh) / basis.transform.scale
+            fine = subdivide_to_length(outline, max_length)
+            resolutions = {setting: resolution_after(outline, fine, getattr(text.data, setting))
+                           for setting in ("resolution_u", "render_resolution_u") if getattr(text.data, setting)}
+        except (LetterError, ModalCoreError) as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        for warning in caught:
+            self.report({'WARNING'}, str(warning.message))
+
+        obj = make_modal_letter(context, text, letter, basis, fine, resolutions)
+        # The letter now moves as the curve; the text stays as it was, out of sight, to recompute from.
+        text.hide_set(True)
+        text.hide_render = True
+        for selected in context.selected_objects:
+            selected.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        self.report({'INFO'}, f"{letter}: {basis.n_modes} modes over {basis.partition.n_parts} parts "
+                              f"({', '.join(basis.partition.names)}) on '{obj.name}' "
+                              f"in {time.perf_counter() - start:.2f} s")
+        return {'FINISHED'}
+
+
+class MKT_OT_reset_modes(bpy.types.Operator):
+    """Set every mode's slider back to 0 (the letter at rest)"""
+    bl_idname = "mkt.reset_modes"
+    bl_label = "Reset"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        obj = modal_object(context)
+        if obj is None:
+            cls.poll_message_set("Select a curve made by Compute Modes")
+            return False
+        if animation.is_driven(obj) or animation.is_baked(obj):
+            cls.poll_message_set("The drive moves the sliders: Remove Drive first")
+            return False
+        return True
+
+    def execute(self, context):
+        animation.clear(modal_object(context))
+        return {'FINISHED'}
+
+
+classes = (
+    MKT_OT_compute_modes,
+    MKT_OT_reset_modes,
+)

@@ -1,0 +1,94 @@
+"""The extension's data in the .blend: a curve object's modes and its drive, as PropertyGroups.
+
+`Object.modal_letter` holds what a designer edits (per mode and harmonic an amplitude, per part a
+phase, the loop); the solved basis itself sits beside it as plain ID properties
+(`modal_letter["basis"]`, see `modal_core.stored`). Editing the drive while drivers are applied
+rewrites them, so the viewport follows every change.
+"""
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
+
+from ..modal_core.drive import A_MAX, HARMONICS
+from ..modal_core.presets import PRESETS
+from ..modal_core.timeline import KEY_UNIT, SLIDER_LIMIT
+from . import animation
+
+
+def _drive_changed(self, context):
+    animation.refresh_drivers(self.id_data)
+
+
+def _redraw_viewports(self, context):
+    for window in context.window_manager.windows:
+        for area in window.screen.areas:
+            if area.type == 'VIEW_3D':
+                area.tag_redraw()
+
+
+def _text_objects(self, obj):
+    return obj.type == 'FONT'
+
+
+class MKT_ModeProperties(bpy.types.PropertyGroup):
+    # `name` (the mode, e.g. "upper_arm.rotate") comes with every PropertyGroup.
+    part: StringProperty(name="Part")
+    kind: StringProperty(name="Kind")
+    layer: StringProperty(name="Layer", description="rigid, whole or local")
+    key: StringProperty(name="Shape Key", description="The shape key this mode moves")
+    amplitudes: FloatVectorProperty(
+        name="Amplitudes", size=HARMONICS, subtype='NONE', soft_min=-60.0, soft_max=60.0, step=10,
+        description="Amplitude of each harmonic (1, 2, 3 cycles per loop), in px on the 320 px canvas",
+        update=_drive_changed)
+
+
+class MKT_PartProperties(bpy.types.PropertyGroup):
+    phase: FloatProperty(name="Phase", subtype='ANGLE', update=_drive_changed,
+                         description="Phase shared by this part's rigid and local modes")
+
+
+class MKT_LetterProperties(bpy.types.PropertyGroup):
+    source: PointerProperty(type=bpy.types.Object, poll=_text_objects, name="Text",
+                            description="The text object the modes were computed from")
+    letter: StringProperty(name="Letter")
+    modes: CollectionProperty(type=MKT_ModeProperties)
+    parts: CollectionProperty(type=MKT_PartProperties)
+    whole_phase: FloatProperty(name="Whole-Letter Phase", subtype='ANGLE', update=_drive_changed,
+                               description="Phase of the whole-letter mode")
+    loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480, update=_drive_changed,
+                             description="Length of one seamless loop, in frames")
+    start_frame: IntProperty(name="Start", default=1, update=_drive_changed,
+                             description="Frame at which the loop starts")
+    speed: IntProperty(name="Speed", default=1, min=1, soft_max=8, update=_drive_changed,
+                       description="Cycles of the lowest harmonic per loop (whole numbers keep the loop seamless)")
+    a_max: FloatProperty(name="a max", default=A_MAX, min=0.5, max=KEY_UNIT * SLIDER_LIMIT, update=_drive_changed,
+                         description="Largest modal coordinate the drive reaches, in px on the 320 px canvas "
+                                     "(the drive saturates smoothly towards it)")
+    preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()],
+                         description="A motion that needs no model")
+    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
+    show_parts: BoolProperty(name="Show Parts", update=_redraw_viewports,
+                             description="Colour the letter's parts in the viewport")
+
+    @property
+    def is_modal(self):
+        return len(self.modes) > 0
+
+
+classes = (
+    MKT_ModeProperties,
+    MKT_PartProperties,
+    MKT_LetterProperties,
+)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Object.modal_letter = PointerProperty(type=MKT_LetterProperties)
+
+
+def unregister():
+    del bpy.types.Object.modal_letter
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

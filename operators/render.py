@@ -1,0 +1,113 @@
+"""Set Up Render: a camera square on the letter, a light, an ink material and a plain world,
+shown with the Standard view transform.
+
+Plain Principled BSDF, a sun and a world colour render alike in Cycles and EEVEE. Running it again
+reuses the same camera, light, material and world, so it only re-frames.
+"""
+import bpy
+from mathutils import Euler, Vector
+
+from .modes import modal_object
+
+CAMERA, LIGHT, INK, WORLD = "Modal Camera", "Modal Light", "Modal Ink", "Modal World"
+MARGIN = 1.4  # frame wider than the rest shape: the drive moves parts past it
+INK_COLOUR = (0.02, 0.04, 0.18, 1.0)
+PAPER_COLOUR = (0.92, 0.91, 0.87)
+
+
+def _object(name, data):
+    obj = bpy.data.objects.get(name)
+    if obj is None:
+        obj = bpy.data.objects.new(name, data)
+    return obj
+
+
+def _link(scene, obj):
+    if obj.name not in scene.collection.objects:
+        scene.collection.objects.link(obj)
+
+
+def _ink():
+    material = bpy.data.materials.get(INK)
+    if material is None:
+        material = bpy.data.materials.new(INK)
+        material.use_nodes = True
+        bsdf = material.node_tree.nodes["Principled BSDF"]
+        bsdf.inputs["Base Color"].default_value = INK_COLOUR
+        bsdf.inputs["Roughness"].default_value = 0.6
+        material.diffuse_color = INK_COLOUR  # the viewport's solid colour
+    return material
+
+
+def _world():
+    world = bpy.data.worlds.get(WORLD)
+    if world is None:
+        world = bpy.data.worlds.new(WORLD)
+        world.use_nodes = True
+        world.node_tree.nodes["Background"].inputs["Color"].default_value = (*PAPER_COLOUR, 1.0)
+        world.color = PAPER_COLOUR
+    return world
+
+
+def frame_letter(scene, obj) -> None:
+    """Camera, light, material and world for `obj`; the scene's frame range becomes one loop."""
+    corners = [obj.matrix_world @ Vector(c) for c in obj.bound_box]
+    centre = sum(corners, Vector()) / 8
+    rotation = obj.matrix_world.to_quaternion()
+    # Extents along the letter's own x and y, whatever way it faces.
+    axes = [rotation @ Vector(v) for v in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
+    width, height, depth = (max(c.dot(a) for c in corners) - min(c.dot(a) for c in corners) for a in axes)
+    x, y = scene.render.resolution_x, scene.render.resolution_y
+    # An orthographic camera's scale spans the wider side of the image.
+    span = max(width, height * x / y) if x >= y else max(width * y / x, height)
+
+    camera = _object(CAMERA, bpy.data.cameras.get(CAMERA) or bpy.data.cameras.new(CAMERA))
+    camera.data.type = 'ORTHO'
+    camera.data.ortho_scale = MARGIN * span
+    distance = 2 * max(width, height) + depth
+    camera.data.clip_end = 4 * distance
+    camera.rotation_mode = 'QUATERNION'
+    camera.rotation_quaternion = rotation
+    camera.location = centre + axes[2] * distance
+    _link(scene, camera)
+    scene.camera = camera
+
+    light = _object(LIGHT, bpy.data.lights.get(LIGHT) or bpy.data.lights.new(LIGHT, 'SUN'))
+    light.data.energy = 1.5
+    light.rotation_mode = 'QUATERNION'
+    # From the upper left, in front: a bevel or extrude catches some shading, the face stays lit.
+    light.rotation_quaternion = rotation @ Euler((-0.4, -0.4, 0.0)).to_quaternion()
+    light.location = camera.location
+    _link(scene, light)
+
+    if not obj.data.materials:
+        obj.data.materials.append(_ink())
+    scene.world = _world()
+    # Graphic, not photographic: colours as chosen, paper stays paper (Filmic/AgX would grey it).
+    scene.view_settings.view_transform = 'Standard'
+    letter = obj.modal_letter
+    scene.frame_start, scene.frame_end = letter.start_frame, letter.start_frame + letter.loop_frames - 1
+
+
+class MKT_OT_setup_render(bpy.types.Operator):
+    """Frame the letter with a camera and a light, give it an ink material if it has none, and set the
+    frame range to one loop (Cycles and EEVEE)"""
+    bl_idname = "mkt.setup_render"
+    bl_label = "Set Up Render"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if modal_object(context) is None:
+            cls.poll_message_set("Select a curve made by Compute Modes")
+            return False
+        return True
+
+    def execute(self, context):
+        frame_letter(context.scene, modal_object(context))
+        return {'FINISHED'}
+
+
+classes = (
+    MKT_OT_setup_render,
+)

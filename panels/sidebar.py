@@ -1,0 +1,135 @@
+"""The sidebar tab "Modal" in the 3D viewport: compute, scrub, drive, bake, render."""
+import bpy
+
+from ..operators import animation
+from ..operators.modes import modal_object
+
+# Blender's colour-tag icons nearest to modal_core.parts.PART_COLOURS, in the same order, so a
+# part's label matches its colour in the Show Parts overlay.
+PART_ICONS = ('SEQUENCE_COLOR_01', 'SEQUENCE_COLOR_04', 'SEQUENCE_COLOR_05', 'SEQUENCE_COLOR_02',
+              'SEQUENCE_COLOR_06', 'SEQUENCE_COLOR_05', 'SEQUENCE_COLOR_07', 'SEQUENCE_COLOR_08')
+WHOLE_ICON = 'SEQUENCE_COLOR_09'
+
+
+class _Sidebar:
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Modal"
+
+
+class _ModalSubpanel(_Sidebar):
+    bl_parent_id = "MKT_PT_letter"
+
+    @classmethod
+    def poll(cls, context):
+        return modal_object(context) is not None
+
+
+def _part_groups(letter):
+    """[(label, icon, modes)] in part order, the whole-letter modes last."""
+    groups = [(part.name.replace("_", " "), PART_ICONS[i % len(PART_ICONS)],
+               [m for m in letter.modes if m.part == part.name]) for i, part in enumerate(letter.parts)]
+    whole = [m for m in letter.modes if m.part == "whole"]
+    return groups + ([("whole letter", WHOLE_ICON, whole)] if whole else [])
+
+
+class MKT_PT_letter(_Sidebar, bpy.types.Panel):
+    bl_label = "Modal Typography"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator("mkt.compute_modes", icon='FORCE_HARMONIC')
+        obj = modal_object(context)
+        if obj is None:
+            layout.label(text="Select a text object holding one letter", icon='INFO')
+            return
+        letter = obj.modal_letter
+        col = layout.column(align=True)
+        col.label(text=f"{letter.letter}: {len(letter.modes)} modes, {len(letter.parts)} parts", icon='CURVE_DATA')
+        if letter.source:
+            col.label(text=f"from '{letter.source.name}'", icon='FONT_DATA')
+
+
+class MKT_PT_modes(_ModalSubpanel, bpy.types.Panel):
+    bl_label = "Modes"
+
+    def draw(self, context):
+        obj = modal_object(context)
+        letter = obj.modal_letter
+        blocks = obj.data.shape_keys.key_blocks
+        row = self.layout.row(align=True)
+        row.prop(letter, "show_parts", toggle=True, icon='COLOR')
+        row.operator("mkt.reset_modes", icon='LOOP_BACK')
+        for label, icon, modes in _part_groups(letter):
+            box = self.layout.box()
+            box.label(text=label, icon=icon)
+            col = box.column(align=True)
+            for mode in modes:
+                col.prop(blocks[mode.key], "value", text=mode.kind.replace("_", " "), slider=True)
+
+
+class MKT_PT_drive(_ModalSubpanel, bpy.types.Panel):
+    bl_label = "Drive"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = modal_object(context)
+        letter = obj.modal_letter
+        row = layout.row(align=True)
+        row.prop(letter, "preset", text="")
+        if letter.preset == 'gait':
+            row.prop(letter, "seed")
+        row.operator("mkt.apply_preset", text="", icon='PLAY')
+
+        col = layout.column(align=True)
+        col.prop(letter, "loop_frames")
+        col.prop(letter, "start_frame")
+        col.prop(letter, "speed")
+        col.prop(letter, "a_max")
+
+        driven, baked = animation.is_driven(obj), animation.is_baked(obj)
+        row = layout.row(align=True)
+        row.operator("mkt.apply_drive", icon='DRIVER' if not driven else 'FILE_REFRESH')
+        row.operator("mkt.remove_drive", icon='X')
+        row = layout.row(align=True)
+        row.operator("mkt.bake_drive", icon='KEYFRAME')
+        row.operator("mkt.unbake_drive", icon='DRIVER')
+        layout.label(text="Playing: keyframes (baked)" if baked else
+                     "Playing: sine drivers" if driven else "Still: sliders are free", icon='INFO')
+
+
+class MKT_PT_drive_amplitudes(_ModalSubpanel, bpy.types.Panel):
+    bl_label = "Amplitudes and Phases"
+    bl_parent_id = "MKT_PT_drive"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        letter = modal_object(context).modal_letter
+        phases = {part.name: part for part in letter.parts}
+        for label, icon, modes in _part_groups(letter):
+            box = self.layout.box()
+            if modes[0].part == "whole":
+                box.prop(letter, "whole_phase", text=f"{label} phase", icon=icon)
+            else:
+                box.prop(phases[modes[0].part], "phase", text=f"{label} phase", icon=icon)
+            col = box.column(align=True)
+            for mode in modes:
+                col.prop(mode, "amplitudes", text=mode.kind.replace("_", " "))
+
+
+class MKT_PT_render(_ModalSubpanel, bpy.types.Panel):
+    bl_label = "Render"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        self.layout.operator("mkt.setup_render", icon='CAMERA_DATA')
+        self.layout.prop(context.scene.render, "engine")
+
+
+classes = (
+    MKT_PT_letter,
+    MKT_PT_modes,
+    MKT_PT_drive,
+    MKT_PT_drive_amplitudes,
+    MKT_PT_render,
+)

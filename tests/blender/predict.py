@@ -1,0 +1,58 @@
+"""What modal_core says Blender should show: the letter's basis from the outline Blender draws,
+and the curve's control points under a drive or a slider."""
+import numpy as np
+
+from modal_core.basis import compute_basis
+from modal_core.curve_modes import bezier_displacements
+from modal_core.drive import Drive, phase_groups
+from modal_core.outline import Outline
+
+FONTS = {"builtin": None, "liberation_serif": "modal_core/fonts/liberation_serif/LiberationSerif-Regular.ttf"}
+
+
+def blender_outline(text, depsgraph) -> Outline:
+    """The text's outline read straight from Blender (the same `to_curve` a designer's file gives)."""
+    evaluated = text.evaluated_get(depsgraph)
+    splines = []
+    for spline in evaluated.to_curve(depsgraph).splines:
+        splines.append([np.array([getattr(p, attr)[:2] for p in spline.bezier_points])
+                        for attr in ("co", "handle_left", "handle_right")])
+    evaluated.to_curve_clear()
+    return Outline.from_bezier_points(splines, fill_rule="evenodd")
+
+
+def reference_basis(text, depsgraph):
+    return compute_basis(blender_outline(text, depsgraph), text.data.body.strip())
+
+
+def control_points(curve) -> np.ndarray:
+    """co, then handle_left, then handle_right of every Bézier point, (3n, 3)."""
+    return np.concatenate([np.array([getattr(p, attr)[:] for s in curve.splines for p in s.bezier_points])
+                           for attr in ("co", "handle_left", "handle_right")])
+
+
+def evaluated_points(obj, depsgraph) -> np.ndarray:
+    """The control points Blender evaluates now (shape keys and their drivers applied)."""
+    evaluated = obj.evaluated_get(depsgraph)
+    points = control_points(evaluated.to_curve(depsgraph, apply_modifiers=True))
+    evaluated.to_curve_clear()
+    return points
+
+
+def displacements(basis, curve) -> np.ndarray:
+    """(3n, 3, n_modes): each mode's displacement of the curve's rest points and handles per px of α,
+    as modal_core gives it for a Bézier outline (in `control_points` order)."""
+    splines = [[np.array([getattr(p, attr)[:2] for p in s.bezier_points]) for attr in ("co", "handle_left", "handle_right")]
+               for s in curve.splines]
+    per_contour = bezier_displacements(basis, Outline.from_bezier_points(splines))
+    d = np.concatenate([np.concatenate([c[i] for c in per_contour]) for i in range(3)])
+    return np.concatenate([d, np.zeros((len(d), 1, d.shape[2]))], axis=1)
+
+
+def drive_from_settings(letter) -> Drive:
+    """The drive as modal_core builds it from the numbers shown in the panel."""
+    group, names = phase_groups(list(letter.modes))
+    phase = {p.name: p.phase for p in letter.parts} | {"whole": letter.whole_phase}
+    return Drive([m.amplitudes[:] for m in letter.modes], [phase[n] for n in names], group,
+                 a_max=letter.a_max, speed=letter.speed)
+

@@ -1,0 +1,97 @@
+"""Bad input: a clear message and a scene left exactly as it was."""
+import pytest
+
+from tests.blender import harness
+
+DEJAVU = harness.REPO / "modal_core/fonts/dejavu_sans/DejaVuSans.ttf"
+
+
+def snapshot(bpy):
+    """Everything Compute Modes could touch."""
+    kinds = ("objects", "curves", "shape_keys", "actions", "materials", "cameras", "lights", "worlds", "fonts")
+    return ({kind: sorted(i.name for i in getattr(bpy.data, kind)) for kind in kinds},
+            {o.name: (o.hide_get(), o.hide_render, o.select_get()) for o in bpy.context.view_layer.objects},
+            {c.name: c.body for c in bpy.data.curves if c.id_type == 'CURVE' and hasattr(c, "body")})
+
+
+def refused(bpy, match):
+    before = snapshot(bpy)
+    with pytest.raises(RuntimeError, match=match):
+        bpy.ops.mkt.compute_modes()
+    assert snapshot(bpy) == before
+
+
+def test_no_active_object(bpy):
+    harness.text_object("K")
+    bpy.context.view_layer.objects.active = None
+    assert not bpy.ops.mkt.compute_modes.poll()
+    refused(bpy, "No active object: select a text object")
+
+
+def test_not_a_text_object_says_why_it_is_greyed_out(bpy):
+    mesh = bpy.data.objects.new("Cube", bpy.data.meshes.new("Cube"))
+    bpy.context.scene.collection.objects.link(mesh)
+    bpy.context.view_layer.objects.active = mesh
+    assert not bpy.ops.mkt.compute_modes.poll()
+    refused(bpy, "'Cube' is a mesh object; Compute Modes works on a text object holding one letter")
+
+
+@pytest.mark.parametrize("body,match", [
+    ("", "The text is empty"),
+    ("   ", "only spaces"),
+    ("KA", "2 characters .'KA'.; one letter per object for now"),
+    ("\u200b", "draws no ink"),
+])
+def test_text_that_is_not_one_letter(bpy, body, match):
+    harness.text_object(body)
+    assert bpy.ops.mkt.compute_modes.poll()  # the text itself is fine; its content is not
+    refused(bpy, match)
+
+
+def test_a_glyph_the_font_lacks(bpy):
+    harness.text_object("\u4e00", font=DEJAVU)  # DejaVu Sans has no CJK: Blender draws its box
+    refused(bpy, r"The font 'DejaVu Sans Book' has no glyph for '一' \(U\+4E00\)")
+
+
+def test_the_built_in_fonts_placeholder_is_caught_too(bpy):
+    harness.text_object("\U000e01ef")  # a variation selector no fallback font draws
+    refused(bpy, "has no glyph for")
+
+
+def test_a_known_glyph_in_the_same_font_still_works(bpy):
+    harness.text_object("\u00c5", font=DEJAVU)
+    assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
+
+
+def _library(bpy, tmp_path):
+    text = harness.text_object("K", name="Shared")
+    collection = bpy.data.collections.new("Letters")
+    collection.objects.link(text)
+    path = tmp_path / "library.blend"
+    bpy.data.libraries.write(str(path), {collection})
+    bpy.ops.wm.read_homefile(use_empty=True)
+    with bpy.data.libraries.load(str(path), link=True) as (source, target):
+        target.collections = ["Letters"]
+    return target.collections[0]
+
+
+def test_a_linked_text_object(bpy, tmp_path):
+    collection = _library(bpy, tmp_path)
+    empty = bpy.data.objects.new("Letters", None)
+    empty.instance_type, empty.instance_collection = 'COLLECTION', collection
+    bpy.context.scene.collection.objects.link(empty)
+    linked = collection.objects["Shared"]
+    bpy.context.scene.collection.objects.link(linked)
+    bpy.context.view_layer.objects.active = linked
+    assert linked.library is not None and not bpy.ops.mkt.compute_modes.poll()
+    refused(bpy, "'Shared' is linked from .*library.blend; make it local first")
+
+
+def test_a_library_override(bpy, tmp_path):
+    collection = _library(bpy, tmp_path)
+    bpy.context.scene.collection.children.link(collection)
+    override = collection.override_hierarchy_create(bpy.context.scene, bpy.context.view_layer)
+    text = override.objects["Shared"]
+    bpy.context.view_layer.objects.active = text
+    assert text.override_library is not None and not bpy.ops.mkt.compute_modes.poll()
+    refused(bpy, "'Shared' is a library override; make it local first")

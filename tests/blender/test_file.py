@@ -1,0 +1,73 @@
+"""Save the .blend, open it in a fresh Blender process without the extension: everything is there."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from tests.blender import harness
+
+FRAMES = (1, 11, 25, 40)
+
+READER = textwrap.dedent("""
+    import json, sys
+    import bpy
+    import numpy as np
+    from modal_core.stored import StoredBasis
+    bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+    obj = bpy.data.objects["Text Modes"]
+    key = obj.data.shape_keys
+    letter = obj["modal_letter"]  # the extension is not installed here: plain ID properties
+    stored = StoredBasis.from_record(letter["basis"])
+    values = {}
+    for frame in json.loads(sys.argv[2]):
+        bpy.context.scene.frame_set(frame)
+        values[frame] = [kb.value for kb in key.key_blocks[1:]]
+    print(json.dumps({
+        "addon": [a for a in bpy.context.preferences.addons.keys() if "modal" in a],
+        "keys": [kb.name for kb in key.key_blocks],
+        "ranges": [[kb.slider_min, kb.slider_max] for kb in key.key_blocks[1:]],
+        "simple": [fc.driver.is_simple_expression for fc in key.animation_data.drivers],
+        "values": values,
+        "modes": [m["name"] for m in letter["modes"]],
+        "amplitudes": [list(m["amplitudes"]) for m in letter["modes"]],
+        "stored_modes": [m.name for m in stored.modes],
+        "fields": float(np.abs(stored.fields).sum()),
+        "point_parts": len(stored.point_parts),
+        "text": bpy.data.objects["Text"].data.body,
+        "source": letter["source"].name,
+    }))
+""")
+
+
+def test_a_fresh_blender_reads_everything_back(bpy, tmp_path):
+    harness.text_object("K")
+    bpy.ops.mkt.compute_modes()
+    obj = bpy.context.active_object
+    bpy.ops.mkt.apply_preset(preset='jiggle')
+    expected = {}
+    for frame in FRAMES:
+        bpy.context.scene.frame_set(frame)
+        expected[str(frame)] = [kb.value for kb in obj.data.shape_keys.key_blocks[1:]]
+    from modal_core.stored import StoredBasis
+    stored = StoredBasis.from_record(obj.modal_letter["basis"])
+    path = tmp_path / "k.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "fresh-user"), "PYTHONPATH": str(harness.REPO)}
+    run = subprocess.run([sys.executable, "-c", READER, str(path), json.dumps(FRAMES)], env=env, cwd=harness.REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-3000:]
+    got = json.loads(run.stdout.strip().splitlines()[-1])
+    assert got["addon"] == []
+    assert got["keys"] == [kb.name for kb in obj.data.shape_keys.key_blocks]
+    assert all(r == [-2.0, 2.0] for r in got["ranges"])
+    assert len(got["simple"]) == len(obj.modal_letter.modes) and all(got["simple"])
+    for frame in expected:  # drivers play without the extension and without Python
+        np.testing.assert_allclose(got["values"][frame], expected[frame], atol=1e-7)
+    assert got["modes"] == got["stored_modes"] == [m.name for m in obj.modal_letter.modes]
+    np.testing.assert_allclose(got["amplitudes"], [m.amplitudes[:] for m in obj.modal_letter.modes], atol=1e-6)
+    assert got["fields"] == float(np.abs(stored.fields).sum())
+    assert got["point_parts"] == len(stored.point_parts) and got["text"] == "K" and got["source"] == "Text"
