@@ -22,7 +22,7 @@ from .medial_axis import MedialAxis, medial_axis
 from .mesh import Mesh
 
 MIN_AUTO_PARTS, MAX_AUTO_PARTS = 2, 4
-AUTOMATIC_JOINT_BAND = 0.06
+AUTOMATIC_JOINT_BAND = 0.15
 MIN_PART_VERTICES = 6  # a part needs room for its two eigenmodes
 # One colour per part, in part order, wherever parts are shown (gallery sheets, Blender's overlay).
 PART_COLOURS = ["#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#42d4f4", "#f032e6", "#9a6324"]
