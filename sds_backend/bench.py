@@ -221,6 +221,8 @@ def print_raster_table(report: dict) -> None:
 
 
 def run_raster(args) -> int:
+    if args.threads:
+        torch.set_num_threads(args.threads)
     if args.device == "cuda" and not torch.cuda.is_available():
         print(f"--device cuda: this torch ({torch.__version__}) sees no CUDA GPU; "
               "run with --device cpu or install a CUDA build of torch", file=sys.stderr)
@@ -246,6 +248,8 @@ def main(argv=None) -> int:
                         help="pieces per segment for both renderers (16: B's 25 segments make 400 per frame)")
     raster.add_argument("--repeats", type=int, default=20)
     raster.add_argument("--baseline-repeats", type=int, default=3)
+    raster.add_argument("--threads", type=int, default=None,
+                        help="CPU threads for torch (default: torch's choice, one per core)")
     raster.set_defaults(run=run_raster)
     args = parser.parse_args(argv)
     return args.run(args)
