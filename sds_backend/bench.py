@@ -1,4 +1,8 @@
-"""Benchmarks of the torch backend: `python -m sds_backend.bench raster [--device cpu|cuda] [--json]`.
+"""Benchmarks of the torch backend: `python -m sds_backend.bench raster|sds [--device cpu|cuda] [--json]`.
+
+`sds` times whole optimisation steps (render 16 frames, video SDS through the VAE and UNet,
+backward, Adam) of a real job: the tiny random pipeline on the CPU, the full-size ModelScope
+architecture with random weights on a GPU (`--prior random_full`), and reports peak memory.
 
 `raster` times forward + backward of `sds_backend.raster.coverage` on 16 frames of a real glyph at
 320 × 320 against a simple soft rasterizer (sigmoid of the signed distance from every pixel to every
@@ -234,6 +238,60 @@ def run_raster(args) -> int:
     return 0
 
 
+SDS_GOALS = {"cuda": {"median_s": 0.35, "peak_memory_gb": 12.0}}
+
+
+def bench_sds(args) -> dict:
+    """Median seconds per optimisation step and peak memory for one prior on one device."""
+    import resource
+
+    from sds_backend.jobs import make_job
+    from sds_backend.optimize import ModalOptimization
+    from sds_backend.priors import write_tiny_pipeline
+    from sds_backend.runner import build_prior, resolve_device
+
+    with tempfile.TemporaryDirectory() as folder:
+        prior = {"kind": args.prior}
+        if args.prior == "diffusion":
+            prior["model"] = str(write_tiny_pipeline(Path(folder) / "tiny"))
+        job = make_job(Path(folder) / "job", "a letter kicking a ball", args.glyph,
+                       settings={"prior": prior, "device": args.device, "frames": args.frames,
+                                 "motion_only_steps": 0 if args.with_shape else 10 ** 6})
+        device, dtype = resolve_device(job["settings"])
+        if device.type == "cuda":
+            torch.cuda.reset_peak_memory_stats(device)
+        opt = ModalOptimization(job, build_prior(job, device, dtype))
+        seconds = []
+        for i in range(args.warmup + args.repeats):
+            start = time.perf_counter()
+            opt.take_step()
+            _synchronize(device)
+            if i >= args.warmup:
+                seconds.append(time.perf_counter() - start)
+    peak = (torch.cuda.max_memory_allocated(device) / 2 ** 30 if device.type == "cuda"
+            else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20)
+    return {"device": device_name(device), "prior": args.prior, "dtype": str(dtype).replace("torch.", ""),
+            "frames": args.frames, "glyph": args.glyph, "sculpting": args.with_shape,
+            "median_s": statistics.median(seconds), "min_s": min(seconds),
+            "steps_1000_min": statistics.median(seconds) * 1000 / 60,
+            "peak_memory_gb": peak, "peak_memory_is": "max_memory_allocated" if device.type == "cuda"
+            else "process peak RSS (torch, libraries and model included)",
+            "goals": SDS_GOALS.get(device.type)}
+
+
+def run_sds(args) -> int:
+    if args.device == "cuda" and not torch.cuda.is_available():
+        print("--device cuda: this torch sees no CUDA GPU; run with --device cpu", file=sys.stderr)
+        return 2
+    report = bench_sds(args)
+    if not args.json:
+        print(f"{report['prior']} prior on {report['device']} ({report['dtype']}), {report['frames']} frames of "
+              f"{report['glyph']}: {report['median_s']:.3f} s per step (median), 1000 steps ≈ "
+              f"{report['steps_1000_min']:.1f} min, peak {report['peak_memory_gb']:.2f} GB ({report['peak_memory_is']})")
+    print(json.dumps(report, indent=2 if args.json else None))
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sds_backend.bench", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -251,6 +309,17 @@ def main(argv=None) -> int:
     raster.add_argument("--threads", type=int, default=None,
                         help="CPU threads for torch (default: torch's choice, one per core)")
     raster.set_defaults(run=run_raster)
+    sds = commands.add_parser("sds", help="seconds per optimisation step and peak memory")
+    sds.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+    sds.add_argument("--prior", choices=("diffusion", "random_full"), default="diffusion",
+                     help="diffusion: the tiny random pipeline; random_full: ModelScope's size (GPU)")
+    sds.add_argument("--json", action="store_true")
+    sds.add_argument("--glyph", default="K")
+    sds.add_argument("--frames", type=int, default=16)
+    sds.add_argument("--with-shape", action="store_true", help="time steps with the shape network active")
+    sds.add_argument("--warmup", type=int, default=3)
+    sds.add_argument("--repeats", type=int, default=10)
+    sds.set_defaults(run=run_sds)
     args = parser.parse_args(argv)
     return args.run(args)
 

@@ -223,3 +223,11 @@ def test_out_of_gpu_memory_says_what_to_lower(tiny_pipeline, tmp_path, monkeypat
     monkeypatch.setattr(ModalOptimization, "losses", exhausted)
     code, events = run(tmp_path)
     assert code == 1 and events[-1]["kind"] == "OutOfMemory" and "lower frames" in events[-1]["message"]
+
+
+def test_sds_benchmark_reports_time_and_memory():
+    out = subprocess.run([sys.executable, "-m", "sds_backend.bench", "sds", "--warmup", "0", "--repeats", "2",
+                          "--frames", "4", "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["median_s"] > 0 and report["peak_memory_gb"] > 0 and report["frames"] == 4
