@@ -19,6 +19,7 @@ from .anchors import PERCEPTUAL_STANDIN
 from .optimize import ModalOptimization
 from .priors import DiffusionPrior, PriorError, TargetPrior, load_components, random_full_components
 from .protocol import ProtocolError
+from .raster import composite
 
 EXIT_DONE, EXIT_FAILED, EXIT_BAD_JOB, EXIT_CANCELLED = 0, 1, 2, 3
 
@@ -77,13 +78,8 @@ def target_frames(job: dict) -> torch.Tensor:
     with torch.no_grad():
         probe.amplitudes.copy_(torch.tensor(target["amplitudes"]))
         probe.phases.copy_(torch.tensor(target["phases"]))
-        return composite_frames(probe)
-
-
-def composite_frames(opt: ModalOptimization) -> torch.Tensor:
-    from .raster import composite
-    _, frames = opt.current_frames()
-    return composite(opt.coverage(frames))
+        _, frames = probe.current_frames()
+        return composite(probe.coverage(frames))
 
 
 def build_prior(job: dict, device: torch.device, dtype: torch.dtype):
