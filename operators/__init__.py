@@ -1,15 +1,19 @@
 """Blender operators: thin glue that validates, calls modal_core, and writes results.
 
-`properties` (the data a .blend keeps) registers first; the operator modules after it.
+`properties` (the data a .blend keeps) registers first, then the preferences and the operators;
+`tasks` (the running backend jobs and their timer) last, and it goes first on the way out, so no
+process outlives the extension.
 """
 import bpy
 
-from . import drive, modes, properties, render
+from . import drive, modes, preferences, prompt, properties, render, tasks
 
 classes = (
+    *preferences.classes,
     *modes.classes,
     *drive.classes,
     *render.classes,
+    *prompt.classes,
 )
 
 
@@ -17,9 +21,11 @@ def register():
     properties.register()
     for cls in classes:
         bpy.utils.register_class(cls)
+    tasks.register()
 
 
 def unregister():
+    tasks.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)
     properties.unregister()

@@ -21,6 +21,17 @@ def drive_of(letter) -> Drive:
     return Drive(amplitudes, phases, group, a_max=letter.a_max, speed=letter.speed)
 
 
+def set_drive(letter, amplitudes, phases: dict) -> None:
+    """Fill the drive settings (the inverse of `drive_of`): every mode's amplitudes (n_modes, H) and
+    every phase group's phase by name, "whole" for the whole-letter mode. Remove the drivers first,
+    or every field written rewrites them."""
+    for mode, row in zip(letter.modes, amplitudes):
+        mode.amplitudes = row
+    for part in letter.parts:
+        part.phase = phases[part.name]
+    letter.whole_phase = phases.get("whole", 0.0)
+
+
 def _key_blocks(obj):
     key = obj.data.shape_keys
     return key, [key.key_blocks[mode.key] for mode in obj.modal_letter.modes]

@@ -40,12 +40,7 @@ class MKT_OT_apply_preset(_ModalOperator, bpy.types.Operator):
         animation.remove_drivers(obj)
         animation.unbake(obj)
         drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed)
-        for mode, amplitudes in zip(letter.modes, drive.amplitudes):
-            mode.amplitudes = amplitudes
-        phase = dict(zip(phase_groups(letter.modes)[1], drive.phases))
-        for part in letter.parts:
-            part.phase = phase[part.name]
-        letter.whole_phase = phase.get("whole", 0.0)
+        animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
         letter.preset, letter.seed = self.preset, self.seed
         animation.write_drivers(obj)
         self.report({'INFO'}, f"{self.preset.title()}: {PRESETS[self.preset]}")

@@ -3,7 +3,8 @@
 `Object.modal_letter` holds what a designer edits (per mode and harmonic an amplitude, per part a
 phase, the loop); the solved basis itself sits beside it as plain ID properties
 (`modal_letter["basis"]`, see `modal_core.stored`). Editing the drive while drivers are applied
-rewrites them, so the viewport follows every change.
+rewrites them, so the viewport follows every change. `modal_letter.prompt` records where the
+applied Animate from Prompt result came from, so it can be applied again after reopening the file.
 """
 import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
@@ -47,6 +48,18 @@ class MKT_PartProperties(bpy.types.PropertyGroup):
                          description="Phase shared by this part's rigid and local modes")
 
 
+class MKT_PromptProperties(bpy.types.PropertyGroup):
+    """The Animate from Prompt result on this object: written only when a result is applied."""
+    caption: StringProperty(name="Caption", description="What the letter was asked to do")
+    seed: IntProperty(name="Seed", min=0)
+    steps: IntProperty(name="Steps", min=0, description="Optimization steps the result ran")
+    frames: IntProperty(name="Frames per Loop", min=0, description="Frames the video model saw per loop")
+    frozen_shape: BoolProperty(name="Frozen Shape", description="The letter's shape was kept: motion only")
+    model: StringProperty(name="Model", description="The video model: a local folder or a hub id")
+    job_dir: StringProperty(name="Job Folder", subtype='DIR_PATH',
+                            description="The backend's job folder: job, checkpoints, previews and result.json")
+
+
 class MKT_LetterProperties(bpy.types.PropertyGroup):
     source: PointerProperty(type=bpy.types.Object, poll=_text_objects, name="Text",
                             description="The text object the modes were computed from")
@@ -69,6 +82,7 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     show_parts: BoolProperty(name="Show Parts", update=_redraw_viewports,
                              description="Colour the letter's parts in the viewport")
+    prompt: PointerProperty(type=MKT_PromptProperties)
 
     @property
     def is_modal(self):
@@ -78,6 +92,7 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
 classes = (
     MKT_ModeProperties,
     MKT_PartProperties,
+    MKT_PromptProperties,
     MKT_LetterProperties,
 )
 

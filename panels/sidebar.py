@@ -1,7 +1,10 @@
-"""The sidebar tab "Modal" in the 3D viewport: compute, scrub, drive, bake, render."""
+"""The sidebar tab "Modal" in the 3D viewport: compute, scrub, drive, animate from a prompt, bake,
+render."""
+import textwrap
+
 import bpy
 
-from ..operators import animation
+from ..operators import animation, tasks
 from ..operators.modes import modal_object
 
 # Blender's colour-tag icons nearest to modal_core.parts.PART_COLOURS, in the same order, so a
@@ -117,6 +120,42 @@ class MKT_PT_drive_amplitudes(_ModalSubpanel, bpy.types.Panel):
                 col.prop(mode, "amplitudes", text=mode.kind.replace("_", " "))
 
 
+def wrapped_label(layout, text: str, icon: str = 'NONE', width: int = 42) -> None:
+    """A long message over several lines (a sidebar label would cut it off)."""
+    col = layout.column(align=True)
+    for i, line in enumerate(textwrap.wrap(text, width)):
+        col.label(text=line, icon=icon if i == 0 else 'BLANK1')
+
+
+class MKT_PT_prompt(_ModalSubpanel, bpy.types.Panel):
+    bl_label = "Animate from Prompt"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = modal_object(context)
+        job = tasks.job_of(obj)
+        if job is not None and job.live:
+            layout.progress(factor=job.fraction, type='BAR', text=job.progress_text)
+            layout.operator("mkt.cancel_prompt", icon='CANCEL')
+        else:
+            layout.operator("mkt.animate_from_prompt", text="Animate from Prompt…", icon='SHADERFX')
+            if job is not None:
+                wrapped_label(layout, job.message, icon='ERROR' if job.status == tasks.FAILED else 'INFO')
+                if job.resumable:
+                    layout.operator("mkt.resume_prompt", icon='PLAY')
+        if job is not None and job.preview is not None:
+            layout.template_icon(icon_value=job.preview.icon_id, scale=8.0)
+        record = obj.modal_letter.prompt
+        if record.job_dir:
+            box = layout.box()
+            wrapped_label(box, f"“{record.caption}”", icon='TEXT')
+            box.label(text=f"{record.steps} steps, seed {record.seed}, {record.frames} frames"
+                           f"{', frozen shape' if record.frozen_shape else ''}")
+            box.label(text=record.model, icon='OUTLINER_DATA_LIGHTPROBE')
+            box.prop(record, "job_dir", text="")
+            box.operator("mkt.apply_prompt_result", icon='FILE_REFRESH')
+
+
 class MKT_PT_render(_ModalSubpanel, bpy.types.Panel):
     bl_label = "Render"
     bl_options = {'DEFAULT_CLOSED'}
@@ -131,5 +170,6 @@ classes = (
     MKT_PT_modes,
     MKT_PT_drive,
     MKT_PT_drive_amplitudes,
+    MKT_PT_prompt,
     MKT_PT_render,
 )

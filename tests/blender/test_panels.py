@@ -8,7 +8,8 @@ from tests.blender import harness
 
 
 def test_panels_are_registered_in_the_modal_tab(bpy):
-    for name in ("MKT_PT_letter", "MKT_PT_modes", "MKT_PT_drive", "MKT_PT_drive_amplitudes", "MKT_PT_render"):
+    for name in ("MKT_PT_letter", "MKT_PT_modes", "MKT_PT_drive", "MKT_PT_drive_amplitudes", "MKT_PT_prompt",
+                 "MKT_PT_render"):
         panel = getattr(bpy.types, name)
         assert panel.bl_space_type == 'VIEW_3D' and panel.bl_category == "Modal"
 

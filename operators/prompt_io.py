@@ -1,0 +1,200 @@
+"""A modal curve as a backend job, and the backend's result back onto the curve.
+
+The job is the curve itself: its Basis key's points in the protocol's order (per Bézier segment the
+on-curve point, its right handle, the next point's left handle) and, per mode, the displacement its
+shape key holds, divided by KEY_UNIT, all in canvas px through the stored basis's transform. So the
+backend's frames, base + Σ α_m Φ_m, are exactly what the shape keys play at the same α.
+
+The sculpted base goes on a shape key of its own (`K.sculpted`, value 1, relative to Basis) rather
+than into Basis: the mode keys hold absolute positions (Basis + Φ), so a new Basis would mean
+rewriting every mode key; a key of its own keeps the letter's rest shape, can be muted or blended,
+and adds to the drive exactly as the backend's frames add to their base.
+"""
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..modal_core.drive import HARMONICS, Drive
+from ..modal_core.outline import CanvasTransform
+from ..modal_core.stored import StoredBasis
+from ..modal_core.timeline import KEY_UNIT
+from ..sds_backend import protocol
+from . import animation
+from .letter import BEZIER_ATTRIBUTES
+
+SCULPTED = "sculpted"  # the base shape's key: "<letter>.sculpted"
+CO, LEFT, RIGHT = range(3)  # BEZIER_ATTRIBUTES' order
+
+
+class PromptError(Exception):
+    """A job cannot be made from this object, or a result cannot go onto it; the message says why."""
+
+
+def protocol_order(counts: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """For each protocol control point, (Bézier attribute, point index): per spline of n points,
+    co_i, handle_right_i, handle_left_(i+1 mod n). Every (attribute, point) occurs exactly once."""
+    attributes, points, offset = [], [], 0
+    for n in counts:
+        i = np.arange(n)
+        attributes.append(np.tile([CO, RIGHT, LEFT], n))
+        points.append(offset + np.stack([i, i, (i + 1) % n], axis=1).ravel())
+        offset += n
+    return np.concatenate(attributes), np.concatenate(points)
+
+
+def key_points(block) -> np.ndarray:
+    """A curve shape key's (3, n_points, 3): co, handle_left, handle_right of every Bézier point."""
+    n = len(block.data)
+    out = np.empty((3, n * 3))
+    for i, attr in enumerate(BEZIER_ATTRIBUTES):
+        block.data.foreach_get(attr, out[i])
+    return out.reshape(3, n, 3)
+
+
+def sculpted_key_name(letter) -> str:
+    return f"{letter.letter}.{SCULPTED}"
+
+
+def job_settings(letter, *, steps: int, seed: int, frames: int, frozen_shape: bool, model: str, device: str,
+                 allow_download: bool) -> dict:
+    """The job's settings: the paper's schedule scaled to `steps` (the motion-only share, both
+    warm-ups, previews and checkpoints in proportion), so a short run still sculpts and reports."""
+    defaults = protocol.DEFAULT_SETTINGS
+    rates = defaults["learning_rates"]
+
+    def scaled(n):
+        return max(1, round(n * steps / defaults["steps"]))
+
+    return {
+        "steps": steps, "motion_only_steps": round(defaults["motion_only_steps"] * steps / defaults["steps"]),
+        "seed": seed, "frames": frames, "frozen_shape": frozen_shape, "a_max": letter.a_max, "speed": letter.speed,
+        "learning_rates": {"motion_warmup": scaled(rates["motion_warmup"]),
+                           "shape_warmup": scaled(rates["shape_warmup"])},
+        "preview_every": scaled(defaults["preview_every"]), "checkpoint_every": scaled(defaults["checkpoint_every"]),
+        "device": device, "prior": {"kind": "diffusion", "model": model, "allow_download": allow_download},
+    }
+
+
+def new_job_dir(root: Path, name: str) -> Path:
+    """A fresh folder under `root` named by time and object, e.g. 20250101-120000-K_Modes."""
+    stem = f"{time.strftime('%Y%m%d-%H%M%S')}-{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)}"
+    folder, n = root / stem, 1
+    while folder.exists():
+        n += 1
+        folder = root / f"{stem}-{n}"
+    folder.mkdir(parents=True)
+    return folder
+
+
+def _spline_counts(obj) -> list[int]:
+    letter = obj.modal_letter
+    counts = [len(s.bezier_points) for s in obj.data.splines]
+    if sum(counts) != len(StoredBasis.from_record(letter["basis"]).point_parts) or \
+            any(s.type != 'BEZIER' for s in obj.data.splines):
+        raise PromptError(f"'{obj.name}' no longer has the points Compute Modes gave it (was it edited?): "
+                          "press Compute Modes again")
+    return counts
+
+
+def job_for(obj, caption: str, settings: dict) -> dict:
+    """The job for this modal curve (checked by the protocol)."""
+    letter = obj.modal_letter
+    stored = StoredBasis.from_record(letter["basis"])
+    key = obj.data.shape_keys
+    counts = _spline_counts(obj)
+    attributes, points = protocol_order(counts)
+    rest = stored.transform.to_canvas(key_points(key.reference_key)[attributes, points, :2])
+    moved = [stored.transform.to_canvas(key_points(key.key_blocks[m.key])[attributes, points, :2])
+             for m in letter.modes]
+    bounds = np.cumsum([0, *(3 * n for n in counts)])
+    try:
+        return protocol.new_job(
+            caption=caption, letter=letter.letter,
+            contours=[rest[a:b].tolist() for a, b in zip(bounds[:-1], bounds[1:])],
+            transform=stored.transform.to_dict(),
+            modes=[{"name": m.name, "part": m.part, "layer": m.layer} for m in letter.modes],
+            displacements=[((m - rest) / KEY_UNIT).tolist() for m in moved],
+            point_parts=stored.point_parts[points].tolist(),
+            part_names=list(stored.part_names), settings=settings)
+    except protocol.ProtocolError as exc:
+        raise PromptError(str(exc)) from exc
+
+
+def _checked_drive(obj, job: dict, result: dict) -> tuple[np.ndarray, dict]:
+    """The result's amplitudes and its phases by group name, once the job is known to be this object's
+    and every field the writing reads is there. The protocol has checked the job (with its settings
+    completed) and the result's shapes and numbers; what it leaves is checked here."""
+    letter = obj.modal_letter
+    settings = job["settings"]
+    if [m["name"] for m in job["basis"]["modes"]] != [m.name for m in letter.modes] or \
+            [len(c) for c in job["outline"]["contours"]] != [3 * n for n in _spline_counts(obj)] or \
+            job["transform"] != StoredBasis.from_record(letter["basis"]).transform.to_dict():
+        raise PromptError(f"the job was made from other modes than '{obj.name}''s (recomputed since?): "
+                          "run Animate from Prompt again")
+    if settings["harmonics"] != HARMONICS or settings["free_drive"]:
+        raise PromptError(f"a drive of {settings['harmonics']} harmonics (free drive: {settings['free_drive']}) "
+                          f"cannot play as this extension's {HARMONICS}-harmonic sine drivers")
+    names = result.get("phase_names")
+    if not (isinstance(names, list) and len(names) == len(result["phases"])
+            and isinstance(result.get("steps_done"), int)):
+        raise PromptError("result.json lacks its phase names or step count; run the job again")
+    if [names[g] for g in result["phase_group"]] != [m.part for m in letter.modes]:
+        raise PromptError("the result's phase groups do not follow the modes' parts")
+    try:  # the drive's own checks: finite numbers, a whole-number speed
+        Drive(result["amplitudes"], result["phases"], result["phase_group"], settings["a_max"], settings["speed"])
+    except ValueError as exc:
+        raise PromptError(f"the result's drive is unusable: {exc}") from exc
+    return np.asarray(result["amplitudes"], float), dict(zip(names, result["phases"]))
+
+
+def _write_sculpted(obj, job: dict, result: dict) -> None:
+    """The sculpted base as its own key at value 1; none when the shape was frozen."""
+    key = obj.data.shape_keys
+    name = sculpted_key_name(obj.modal_letter)
+    earlier = key.key_blocks.get(name)
+    if job["settings"]["frozen_shape"]:
+        if earlier is not None:
+            obj.shape_key_remove(earlier)
+        return
+    attributes, points = protocol_order(_spline_counts(obj))
+    base = CanvasTransform(**job["transform"]).from_canvas([p for c in result["base_outline"] for p in c])
+    sculpted = key_points(key.reference_key)
+    sculpted[attributes, points, :2] = base
+    block = earlier or obj.shape_key_add(name=name, from_mix=False)
+    block.relative_key = key.reference_key
+    for i, attr in enumerate(BEZIER_ATTRIBUTES):
+        block.data.foreach_set(attr, sculpted[i].ravel())
+    block.value = 1.0
+
+
+def apply_result(obj, job_dir, job: dict, result: dict) -> None:
+    """Sculpted base, drive and drivers, and the record of where they came from. `job` and `result`
+    come from `read_finished`; everything about this object is checked before anything is written,
+    so a refused result leaves the object as it was."""
+    amplitudes, phases = _checked_drive(obj, job, result)
+    letter = obj.modal_letter
+    settings = job["settings"]
+    animation.remove_drivers(obj)  # first: filling the settings would rewrite them field by field
+    animation.unbake(obj)
+    _write_sculpted(obj, job, result)
+    letter.a_max, letter.speed = settings["a_max"], settings["speed"]
+    animation.set_drive(letter, amplitudes, phases)
+    animation.write_drivers(obj)
+    record = letter.prompt
+    record.caption, record.seed, record.steps = job["caption"], settings["seed"], result["steps_done"]
+    record.frames, record.frozen_shape = settings["frames"], settings["frozen_shape"]
+    record.model, record.job_dir = settings["prior"]["model"], str(job_dir)
+
+
+def read_finished(job_dir) -> tuple[dict, dict]:
+    """job.json and result.json of a finished job folder, checked by the protocol (no Blender data:
+    the reader thread calls it too)."""
+    try:
+        job = protocol.read_job(job_dir)
+        return job, protocol.read_result(job_dir, job)
+    except protocol.ProtocolError as exc:
+        raise PromptError(f"the result in {str(Path(job_dir))!r} is not usable: {exc}") from exc

@@ -1,0 +1,365 @@
+"""The extension's background work — Animate from Prompt jobs and Set Up Backend — and the one
+timer that drains it.
+
+Running handles cannot live in a .blend, so they sit in module-level singletons: `JOBS`, the
+latest job of each object (keyed by its `session_uid`, which survives renames and undo), and
+`SETUP`. Jobs run one at a time (one video model fills a GPU); the others wait their turn.
+
+A timer tick only moves events from the reader threads into these objects, shows a new preview
+and, at the end, writes the result onto the object. Files are read and checked on the reader
+thread, so a tick stays short and Blender stays responsive. Timers do not run in background mode
+(`blender -b`), so `wait` runs the same ticks in a loop until the job ends.
+"""
+from __future__ import annotations
+
+import math
+import re
+import signal
+import time
+import traceback
+from pathlib import Path
+
+import bpy
+import bpy.utils.previews
+import numpy as np
+
+from ..sds_backend import protocol
+from . import prompt_io
+from .backend import EXIT, LINE, BackendError, ChildProcess, backend_command, log_tail
+
+TICK = 0.1  # s between drains: progress looks live, and an idle tick costs well under a millisecond
+LOG_FILE = "backend.log"  # the backend's stderr, in its job folder
+QUEUED, STARTING, RUNNING, CANCELLING, DONE, FAILED, CANCELLED = (
+    "queued", "starting", "running", "cancelling", "done", "failed", "cancelled")
+LIVE = (QUEUED, STARTING, RUNNING, CANCELLING)
+UI_AREAS = ('VIEW_3D', 'STATUSBAR', 'PREFERENCES')
+
+JOBS: dict[int, "PromptJob"] = {}
+SETUP: "SetupTask | None" = None
+_previews = None  # the latest preview strip of each job, as an icon the panel can show
+
+
+def duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds} s" if seconds < 60 else f"{seconds // 60} min {seconds % 60:02d} s"
+
+
+def find_object(uid: int):
+    return next((obj for obj in bpy.data.objects if obj.session_uid == uid), None)
+
+
+def job_of(obj) -> "PromptJob | None":
+    return JOBS.get(obj.session_uid)
+
+
+def strip_to_grid(strip: np.ndarray) -> np.ndarray:
+    """The backend's preview strip (h, F·h, 4: square frames side by side) as a near-square grid,
+    first frame top left; rows are stored bottom-up, as Blender stores images."""
+    h = strip.shape[0]
+    n = strip.shape[1] // h
+    columns = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / columns)
+    tiles = np.ones((rows * columns, h, h, strip.shape[2]), np.float32)
+    tiles[:n] = strip[:, :n * h].reshape(h, n, h, -1).transpose(1, 0, 2, 3)
+    grid = tiles.reshape(rows, columns, h, h, -1)[::-1]  # the top row last in memory
+    return grid.transpose(0, 2, 1, 3, 4).reshape(rows * h, columns * h, -1)
+
+
+def crash_message(python, code: int, tail: list[str], step: int, checkpoint: int | None, log: Path) -> str:
+    """What to tell the designer when the backend ends without a result or an error of its own."""
+    missing = next((m for m in map(re.compile(r"No module named '([^']+)'").search, reversed(tail)) if m), None)
+    if missing:
+        return (f"The backend Python {python} cannot import {missing.group(1).split('.')[0]} (it needs torch, "
+                "diffusers and the rest of requirements-backend.txt): press Set Up Backend in this extension's "
+                "Preferences, or install requirements-backend.txt into that Python")
+    how = f"was killed ({signal.Signals(-code).name})" if code < 0 else f"stopped (exit code {code})"
+    last = f": {tail[-1].strip()}" if tail else ""
+    again = f"; Resume continues from its checkpoint at step {checkpoint}" if checkpoint else "; nothing to resume"
+    return f"The backend {how} at step {step}{last}{again}. Its log: {log}"
+
+
+def _push_undo(message: str) -> None:
+    """A timer is no operator: give its change an undo step of its own. Undo Push wants a window's
+    context, which a timer lacks; background mode has no window and no undo to speak of."""
+    windows = bpy.context.window_manager.windows
+    if windows:
+        with bpy.context.temp_override(window=windows[0]):
+            bpy.ops.ed.undo_push(message=message)
+
+
+class PromptJob:
+    """One Animate from Prompt run of one object: its process, progress and outcome."""
+
+    def __init__(self, obj, job_dir: Path, python: Path, steps: int, resume: bool = False):
+        self.uid, self.name = obj.session_uid, obj.name
+        self.job_dir, self.python, self.resume = Path(job_dir), python, resume
+        self.status, self.message = QUEUED, "Waiting for the running job to finish"
+        self.step, self.steps, self.eta_s = 0, steps, None
+        self.checkpoint_step = self.cancelled_step = self.error = None
+        self.preview = None  # an ImagePreview: the latest frames as a grid
+        self.process: ChildProcess | None = None
+
+    @property
+    def live(self) -> bool:
+        return self.status in LIVE
+
+    @property
+    def resumable(self) -> bool:
+        return self.status in (FAILED, CANCELLED) and (self.job_dir / protocol.CHECKPOINT_FILE).is_file()
+
+    @property
+    def fraction(self) -> float:
+        return self.step / self.steps if self.steps else 0.0
+
+    @property
+    def progress_text(self) -> str:
+        if self.status != RUNNING:
+            return self.message
+        eta = f", {duration(self.eta_s)} left" if self.eta_s is not None else ""
+        return f"Step {self.step}/{self.steps}{eta}"
+
+    def start(self) -> None:
+        """Raises BackendError when the interpreter cannot be started."""
+        log = self.job_dir / LOG_FILE
+        command = backend_command(self.python, "resume" if self.resume else "run", self.job_dir)
+        self.process = ChildProcess(command, log, conclude=lambda code: self._conclude(code, log))
+        self.status, self.message = STARTING, "Starting the backend and loading the model"
+
+    def _conclude(self, code: int, log: Path):
+        """On the reader thread, after the exit: the checked result, or why there is none."""
+        if code != 0:
+            return log_tail(log)
+        try:
+            return prompt_io.read_finished(self.job_dir)
+        except prompt_io.PromptError as exc:
+            return str(exc)
+
+    def cancel(self) -> None:
+        if self.status == QUEUED:
+            self.status, self.message = CANCELLED, "Cancelled before it started"
+            return
+        if self.status == RUNNING:
+            # The protocol's cancel file works on every platform: a checkpoint, then exit, at the next step.
+            (self.job_dir / protocol.CANCEL_FILE).touch()
+        else:
+            self.process.stop()  # still loading the model: there is nothing to checkpoint yet
+        self.status, self.message = CANCELLING, "Cancelling at the next step"
+
+    def update(self) -> bool:
+        """Take in what the reader thread has queued; True when anything changed."""
+        items = self.process.drain()
+        preview = None
+        for item in items:
+            if item[0] == LINE:
+                event = protocol.parse_event(item[1])
+                if event is not None:
+                    preview = self._on_event(event) or preview
+            elif item[0] == EXIT:
+                self._on_exit(*item[1:])
+        if preview and self.live:
+            self._show_preview(preview)
+        return bool(items)
+
+    def _on_event(self, event: dict) -> str | None:
+        kind = event["event"]
+        if kind == "started":
+            self.step, self.steps = event["step"], event["steps"]
+            if event["resumed"]:  # it continues from the checkpoint at that step
+                self.checkpoint_step = event["step"]
+            if self.status == STARTING:
+                self.status, self.message = RUNNING, f"Running on {event['device']}"
+        elif kind == "step":
+            self.step, self.steps, self.eta_s = event["step"], event["steps"], event["eta_s"]
+        elif kind == "checkpoint":
+            self.checkpoint_step = event["step"]
+        elif kind == "cancelled":
+            self.cancelled_step = event["step"]
+        elif kind == "error":
+            self.error = event["message"]
+        elif kind == "preview":
+            return event["path"]
+        return None
+
+    def _on_exit(self, code: int, concluded) -> None:
+        if isinstance(concluded, tuple):
+            self._apply(*concluded)
+        elif self.cancelled_step is not None or self.status == CANCELLING:
+            at = f" at step {self.cancelled_step}; Resume continues from there" if self.cancelled_step is not None \
+                else " before its first step"
+            self.status, self.message = CANCELLED, f"Cancelled{at}"
+        elif self.error is not None:
+            self.status, self.message = FAILED, self.error
+        elif isinstance(concluded, str):
+            self.status, self.message = FAILED, concluded
+        else:
+            self.status = FAILED
+            self.message = crash_message(self.python, code, concluded, self.step, self.checkpoint_step,
+                                         self.job_dir / LOG_FILE)
+        if self.status == FAILED:
+            print(f"Animate from Prompt, '{self.name}': {self.message}")
+
+    def _apply(self, job: dict, result: dict) -> None:
+        obj = find_object(self.uid)
+        if obj is None:
+            self.status = FAILED
+            self.message = f"'{self.name}' is gone (deleted, or its file closed); the result stays in {self.job_dir}"
+            return
+        try:
+            prompt_io.apply_result(obj, self.job_dir, job, result)
+        except prompt_io.PromptError as exc:
+            self.status, self.message = FAILED, str(exc)
+            return
+        self.status, self.message = DONE, f"Done: '{job['caption']}', {result['steps_done']} steps"
+        _push_undo("Animate from Prompt")
+
+    def _show_preview(self, path: str) -> None:
+        try:
+            image = bpy.data.images.load(path, check_existing=False)
+        except RuntimeError:  # replaced or removed meanwhile: keep showing the previous one
+            return
+        width, height = image.size
+        pixels = np.empty(width * height * 4, np.float32)
+        image.pixels.foreach_get(pixels)
+        bpy.data.images.remove(image)
+        if pixels.size == 0:  # not a readable image
+            return
+        grid = strip_to_grid(pixels.reshape(height, width, 4))
+        key = str(self.uid)
+        preview = _previews.get(key) or _previews.new(key)
+        preview.image_size = grid.shape[1], grid.shape[0]
+        preview.image_pixels_float.foreach_set(grid.ravel())
+        self.preview = preview
+
+
+class SetupTask:
+    """Commands run one after another (make the environment, then pip install into it)."""
+
+    def __init__(self, commands: list[list[str]], log: Path, on_done):
+        self.commands, self.log, self.on_done = list(commands), log, on_done
+        self.live, self.message = True, ""
+        self._next()
+
+    def _next(self) -> None:
+        argv = self.commands.pop(0)
+        self.process = ChildProcess(argv, self.log)
+        self.message = f"Running {Path(argv[0]).name} {' '.join(argv[2:4])}"
+
+    def update(self) -> bool:
+        items = self.process.drain()
+        for item in items:
+            if item[0] == LINE and item[1].strip():
+                self.message = item[1].strip()[:120]
+            elif item[0] == EXIT:
+                code = item[1]
+                if code != 0:
+                    tail = log_tail(self.log)
+                    self.live = False
+                    self.message = f"Set Up Backend failed (exit code {code}){': ' + tail[-1] if tail else ''}; " \
+                                   f"log: {self.log}"
+                elif self.commands:
+                    self._next()
+                else:
+                    self.live, self.message = False, "The backend is set up"
+                    self.on_done()
+        return bool(items)
+
+
+# -- the queue and its timer -------------------------------------------------------------------
+def _running() -> bool:
+    return any(job.status in (STARTING, RUNNING, CANCELLING) for job in JOBS.values())
+
+
+def _busy() -> bool:
+    return any(job.live for job in JOBS.values()) or (SETUP is not None and SETUP.live)
+
+
+def _start_next() -> None:
+    for job in JOBS.values():
+        if job.status == QUEUED:
+            try:
+                job.start()
+            except BackendError as exc:
+                job.status, job.message = FAILED, str(exc)
+            return
+
+
+def _redraw() -> None:
+    for window in bpy.context.window_manager.windows:
+        for area in window.screen.areas:
+            if area.type in UI_AREAS:
+                area.tag_redraw()
+
+
+def tick() -> float | None:
+    """One drain of every job and the setup (the timer's callback)."""
+    changed = False
+    for job in list(JOBS.values()):
+        if job.process is not None and job.live:
+            try:
+                changed |= job.update()
+            except Exception as exc:  # a timer that raises is unregistered, and every other job would stall
+                traceback.print_exc()
+                job.process.stop()
+                job.status, job.message = FAILED, f"Internal error ({type(exc).__name__}: {exc}); see the console"
+                changed = True
+    if not _running() and any(job.status == QUEUED for job in JOBS.values()):
+        _start_next()
+        changed = True
+    if SETUP is not None and SETUP.live:
+        changed |= SETUP.update()
+    if changed:
+        _redraw()
+    return TICK if _busy() else None
+
+
+def _ensure_timer() -> None:
+    # persistent: a job outlives loading another file (its result then waits in its job folder)
+    if not bpy.app.timers.is_registered(tick):
+        bpy.app.timers.register(tick, first_interval=TICK, persistent=True)
+
+
+def submit(job: PromptJob) -> None:
+    """Start now, or queue behind the running job; raises BackendError when it cannot start."""
+    if not _running():
+        job.start()
+    JOBS[job.uid] = job  # replaces the object's finished job
+    _ensure_timer()
+
+
+def wait(job: PromptJob, report=print) -> None:
+    """Block until the job ends, ticking as the timer would (background mode has no timers)."""
+    shown = None
+    while job.live:
+        tick()
+        if job.progress_text != shown:
+            shown = job.progress_text
+            report(f"Animate from Prompt, '{job.name}': {shown}")
+        time.sleep(TICK)
+
+
+def start_setup(commands: list[list[str]], log: Path, on_done) -> None:
+    global SETUP
+    SETUP = SetupTask(commands, log, on_done)
+    _ensure_timer()
+
+
+def register():
+    global _previews
+    _previews = bpy.utils.previews.new()
+
+
+def unregister():
+    """Stop every process: a disabled extension (or a quitting Blender) leaves no backend behind. A
+    running job checkpoints on SIGTERM, so `python -m sds_backend resume FOLDER` can continue it."""
+    global _previews, SETUP
+    if bpy.app.timers.is_registered(tick):
+        bpy.app.timers.unregister(tick)
+    for job in JOBS.values():
+        if job.process is not None:
+            job.process.stop()
+    JOBS.clear()
+    if SETUP is not None:
+        SETUP.process.stop()
+        SETUP = None
+    bpy.utils.previews.remove(_previews)
+    _previews = None

@@ -1,0 +1,18 @@
+"""Animate from Prompt in the status bar: a progress bar per running job, seen from any editor."""
+import bpy
+
+from ..operators import tasks
+
+
+def draw(self, context):
+    for job in tasks.JOBS.values():
+        if job.live:
+            self.layout.progress(factor=job.fraction, type='BAR', text=f"{job.name}: {job.progress_text}")
+
+
+def register():
+    bpy.types.STATUSBAR_HT_header.append(draw)
+
+
+def unregister():
+    bpy.types.STATUSBAR_HT_header.remove(draw)
