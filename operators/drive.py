@@ -5,22 +5,10 @@ from bpy.props import EnumProperty, IntProperty
 from ..modal_core.drive import phase_groups
 from ..modal_core.presets import PRESETS, preset_drive
 from . import animation
-from .modes import modal_object
+from .modes import ModalCurveOperator, modal_object
 
 
-class _ModalOperator:
-    """Shared poll: these operators act on the active modal curve."""
-    bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        if modal_object(context) is None:
-            cls.poll_message_set("Select a curve made by Compute Modes")
-            return False
-        return True
-
-
-class MKT_OT_apply_preset(_ModalOperator, bpy.types.Operator):
+class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
     """Fill the drive with a preset motion and play it"""
     bl_idname = "mkt.apply_preset"
     bl_label = "Apply Preset"
@@ -47,7 +35,7 @@ class MKT_OT_apply_preset(_ModalOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_apply_drive(_ModalOperator, bpy.types.Operator):
+class MKT_OT_apply_drive(ModalCurveOperator, bpy.types.Operator):
     """Play the drive: one sine driver per shape key (a simple expression: no Python, no Auto Run needed)"""
     bl_idname = "mkt.apply_drive"
     bl_label = "Apply Drive"
@@ -59,7 +47,7 @@ class MKT_OT_apply_drive(_ModalOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_remove_drive(_ModalOperator, bpy.types.Operator):
+class MKT_OT_remove_drive(ModalCurveOperator, bpy.types.Operator):
     """Remove the drivers and baked keyframes: the sliders are yours again, at rest"""
     bl_idname = "mkt.remove_drive"
     bl_label = "Remove Drive"
@@ -69,7 +57,7 @@ class MKT_OT_remove_drive(_ModalOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_bake_drive(_ModalOperator, bpy.types.Operator):
+class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
     """Bake the drive to keyframes over one loop, repeated by a Cycles modifier"""
     bl_idname = "mkt.bake_drive"
     bl_label = "Bake"
@@ -84,7 +72,7 @@ class MKT_OT_bake_drive(_ModalOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_unbake_drive(_ModalOperator, bpy.types.Operator):
+class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
     """Back from keyframes to the live sine drivers"""
     bl_idname = "mkt.unbake_drive"
     bl_label = "Unbake"

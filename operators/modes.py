@@ -23,6 +23,21 @@ def modal_object(context):
     return obj if obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal else None
 
 
+NOT_MODAL = "Select a curve made by Compute Modes"
+
+
+class ModalCurveOperator:
+    """Shared poll: operators that act on the active modal curve."""
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if modal_object(context) is None:
+            cls.poll_message_set(NOT_MODAL)
+            return False
+        return True
+
+
 def _uneditable(obj):
     if obj.library is not None:
         return f"'{obj.name}' is linked from {obj.library.filepath}; make it local first (Object > Relations)"
@@ -92,18 +107,16 @@ class MKT_OT_compute_modes(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_reset_modes(bpy.types.Operator):
+class MKT_OT_reset_modes(ModalCurveOperator, bpy.types.Operator):
     """Set every mode's slider back to 0 (the letter at rest)"""
     bl_idname = "mkt.reset_modes"
     bl_label = "Reset"
-    bl_options = {'REGISTER', 'UNDO'}
 
     @classmethod
     def poll(cls, context):
-        obj = modal_object(context)
-        if obj is None:
-            cls.poll_message_set("Select a curve made by Compute Modes")
+        if not super().poll(context):
             return False
+        obj = modal_object(context)
         if animation.is_driven(obj) or animation.is_baked(obj):
             cls.poll_message_set("The drive moves the sliders: Remove Drive first")
             return False

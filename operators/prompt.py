@@ -14,7 +14,7 @@ from bpy.props import BoolProperty, IntProperty, StringProperty
 from ..sds_backend import protocol
 from . import prompt_io, tasks
 from .backend import BackendError
-from .modes import modal_object
+from .modes import NOT_MODAL, modal_object
 from .preferences import MKT_Preferences, user_dir
 
 
@@ -34,7 +34,7 @@ def _poll(cls, context, *checks) -> bool:
     the poll message says why not."""
     obj = modal_object(context)
     if obj is None:
-        cls.poll_message_set("Select a curve made by Compute Modes")
+        cls.poll_message_set(NOT_MODAL)
         return False
     job = tasks.job_of(obj)
     for test, message in checks:

@@ -7,7 +7,7 @@ reuses the same camera, light, material and world, so it only re-frames.
 import bpy
 from mathutils import Euler, Vector
 
-from .modes import modal_object
+from .modes import ModalCurveOperator, modal_object
 
 CAMERA, LIGHT, INK, WORLD = "Modal Camera", "Modal Light", "Modal Ink", "Modal World"
 MARGIN = 1.4  # frame wider than the rest shape: the drive moves parts past it
@@ -89,19 +89,11 @@ def frame_letter(scene, obj) -> None:
     scene.frame_start, scene.frame_end = letter.start_frame, letter.start_frame + letter.loop_frames - 1
 
 
-class MKT_OT_setup_render(bpy.types.Operator):
+class MKT_OT_setup_render(ModalCurveOperator, bpy.types.Operator):
     """Frame the letter with a camera and a light, give it an ink material if it has none, and set the
     frame range to one loop (Cycles and EEVEE)"""
     bl_idname = "mkt.setup_render"
     bl_label = "Set Up Render"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        if modal_object(context) is None:
-            cls.poll_message_set("Select a curve made by Compute Modes")
-            return False
-        return True
 
     def execute(self, context):
         frame_letter(context.scene, modal_object(context))
