@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 import tomllib
 from pathlib import Path
 
@@ -54,3 +55,17 @@ def text_object(body: str = "K", font=None, name: str = "Text"):
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)
     return obj
+
+
+def run_until(tasks, done, timeout=120.0) -> list[float]:
+    """Tick the extension's timer as Blender would (bpy as a module has no event loop) until
+    `done()`; how long each tick held the interface (ms)."""
+    deadline, ticks = time.monotonic() + timeout, []
+    while not done():
+        if time.monotonic() > deadline:
+            raise TimeoutError("the job did not end in time")
+        start = time.perf_counter()
+        tasks.tick()
+        ticks.append(1e3 * (time.perf_counter() - start))
+        time.sleep(tasks.TICK)
+    return ticks

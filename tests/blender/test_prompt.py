@@ -1,13 +1,13 @@
 """Animate from Prompt: the real bpy module and a real backend process on the tiny random prior.
 
 bpy as a module has no event loop, so timers never fire: the tests tick the extension's timer
-callback themselves, as Blender would, and time every tick.
+callback themselves, as Blender would. How long a tick holds the interface is a benchmark
+(`python -m tests.blender.bench_prompt`), not a timed test.
 """
 import json
 import os
 import signal
 import sys
-import time
 import venv
 from pathlib import Path
 from types import SimpleNamespace
@@ -19,6 +19,7 @@ import torch
 from modal_core.outline import CanvasTransform
 from sds_backend import protocol
 from tests.blender import harness
+from tests.blender.harness import run_until
 from tests.blender.predict import evaluated_points
 
 STEPS = 8
@@ -64,18 +65,6 @@ def scene_state(obj):
         "phases": [p.phase for p in letter.parts] + [letter.whole_phase],
         "record": [record.caption, record.job_dir, record.steps, record.seed],
     }
-
-
-def run_until(tasks, done, timeout=120.0) -> list[float]:
-    """Tick like Blender's timer until `done()`; how long each tick took (ms)."""
-    deadline, ticks = time.monotonic() + timeout, []
-    while not done():
-        assert time.monotonic() < deadline, "the job did not end in time"
-        start = time.perf_counter()
-        tasks.tick()
-        ticks.append(1e3 * (time.perf_counter() - start))
-        time.sleep(tasks.TICK)
-    return ticks
 
 
 def backend_outlines_in_object_units(result):
@@ -133,10 +122,10 @@ def test_animate_cancel_resume_and_the_curve_plays_the_backends_frames(bpy, pref
     environ = Path(f"/proc/{job.process.process.pid}/environ").read_bytes().split(b"\0")
     assert not any(var.startswith(b"PYTHON") for var in environ)
     assert not bpy.ops.mkt.animate_from_prompt.poll()  # one job per object
-    ticks = run_until(tasks, lambda: job.step >= 2)
+    run_until(tasks, lambda: job.step >= 2)
     assert 0 < job.fraction < 1 and "left" in job.progress_text
     assert bpy.ops.mkt.cancel_prompt() == {'FINISHED'}
-    ticks += run_until(tasks, lambda: not job.live)
+    run_until(tasks, lambda: not job.live)
 
     assert job.status == tasks.CANCELLED, job.message
     assert scene_state(obj) == before
@@ -148,7 +137,7 @@ def test_animate_cancel_resume_and_the_curve_plays_the_backends_frames(bpy, pref
     assert bpy.ops.mkt.resume_prompt(wait=False) == {'FINISHED'}
     resumed = tasks.job_of(obj)
     assert resumed is not job and resumed.job_dir == job.job_dir
-    ticks += run_until(tasks, lambda: not resumed.live)
+    run_until(tasks, lambda: not resumed.live)
     assert resumed.status == tasks.DONE, resumed.message
     events = [json.loads(line) for line in (job.job_dir / protocol.EVENTS_FILE).read_text().splitlines()]
     assert [e["resumed"] for e in events if e["event"] == "started"] == [False, True]
@@ -169,12 +158,6 @@ def test_animate_cancel_resume_and_the_curve_plays_the_backends_frames(bpy, pref
     pixels = np.array(resumed.preview.image_pixels_float[:])
     assert pixels.min() < 0.5 < pixels.max()  # ink on paper
 
-    # How long a tick holds Blender's interface. The one allowance: a session's first image load
-    # (ImBuf's own set-up, ~12 ms here), which a Blender with a window has done before any job.
-    ticks = np.sort(ticks)
-    print(f"\n{len(ticks)} ticks: median {np.median(ticks):.2f} ms, next to slowest {ticks[-2]:.2f} ms, "
-          f"slowest {ticks[-1]:.2f} ms")
-    assert ticks[-2] < 20 and ticks[-1] < 50
 
     bpy.ops.ed.undo()  # the result came with an undo step of its own
     assert scene_state(bpy.data.objects[job.name]) == before
