@@ -38,8 +38,8 @@ def _frame(ax, title: str):
 
 def draw_parts(ax, basis: ModalBasis, title: str | None = None):
     mesh, parts = basis.mesh, basis.partition
-    tri_label = np.array([np.bincount(l, minlength=parts.n_parts).argmax()
-                          for l in parts.vertex_labels[mesh.triangles]])
+    tri_label = np.array([np.bincount(corner_labels, minlength=parts.n_parts).argmax()
+                          for corner_labels in parts.vertex_labels[mesh.triangles]])
     colours = [PART_COLOURS[k % len(PART_COLOURS)] for k in tri_label]
     ax.add_collection(PolyCollection(mesh.vertices[mesh.triangles], facecolors=colours,
                                      edgecolors="white", linewidths=0.2))

@@ -180,7 +180,7 @@ def validate_job(job: dict) -> None:
             raise ProtocolError(f"mode {m.get('name')!r} has {len(field)} displacements for {n_points} control points")
     names = job["parts"]["names"]
     labels = job["parts"]["point_parts"]
-    if len(labels) != n_points or any(not (0 <= l < len(names)) for l in labels):
+    if len(labels) != n_points or any(not (0 <= label < len(names)) for label in labels):
         raise ProtocolError("parts.point_parts must give every control point a part index")
     for m in modes:
         if m.get("part") not in (*names, "whole"):
