@@ -26,6 +26,7 @@ from .parts import Partition, partition
 PENALTY_FACTOR = 10.0  # μ = 10 · mean(diag K)
 RIGID_KINDS = ("move_x", "move_y", "rotate")
 NEGLIGIBLE_RESIDUAL = 1e-6  # share of a mode's energy below which it only repeats earlier modes
+SPARE_EIGENMODES = 1  # extra localized eigenmodes solved per part, to replace one that repeats
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,26 @@ def _nonrigid(values, vectors, scale):
     return values[keep], vectors[:, keep]
 
 
+def _independent_eigenmodes(infos, retained, per_part: int) -> list[int]:
+    """Columns to keep: every non-local mode, and per part its first `per_part` eigenmodes that
+    do not merely repeat the modes before them (in the full Gram–Schmidt order)."""
+    keep, taken = [], {}
+    for i, (part, _, layer, _) in enumerate(infos):
+        if layer != "local":
+            keep.append(i)
+        elif taken.get(part, 0) < per_part and (retained[i] >= NEGLIGIBLE_RESIDUAL
+                                                or _remaining(infos, i) <= per_part - taken.get(part, 0)):
+            keep.append(i)
+            taken[part] = taken.get(part, 0) + 1
+    return keep
+
+
+def _remaining(infos, i: int) -> int:
+    """How many candidates of the same part start at column i (it and those after it)."""
+    part = infos[i][0]
+    return sum(1 for info in infos[i:] if info[0] == part and info[2] == "local")
+
+
 def _rigid_modes(vertices, vertex_mass, weights) -> np.ndarray:
     """Per part: x, y, and rotation about the part's (weighted) centroid, times w_r."""
     cols = []
@@ -219,20 +240,32 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
         for r, name in enumerate(parts.names):
             pinned = K + sp.diags(mu * np.repeat(1.0 - parts.weights[r], 2))
             # pinned, a part has no zero modes unless a whole mesh component lies inside it
-            lv, lvec = _nonrigid(*softest_modes(pinned, M, n_eig + 1, scale), scale)
-            if lvec.shape[1] < n_eig:
-                lv, lvec = _nonrigid(*softest_modes(pinned, M, n_eig + n_rigid_global + 1, scale), scale)
-            lv, lvec = lv[:n_eig], lvec[:, :n_eig]
+            wanted = n_eig + SPARE_EIGENMODES
+            lv, lvec = _nonrigid(*softest_modes(pinned, M, wanted + 1, scale), scale)
+            if lvec.shape[1] < wanted:
+                lv, lvec = _nonrigid(*softest_modes(pinned, M, wanted + n_rigid_global + 1, scale), scale)
+            lv, lvec = lv[:wanted], lvec[:, :wanted]
             residual = max(residual, float(relative_residuals(pinned, M, lv, lvec).max(initial=0.0)))
             if lvec.shape[1] < n_eig:
                 raise ModalCoreError(f"part {name!r} is too small to carry {n_eig} eigenmodes; "
                                      "the glyph's mesh has too few vertices there")
             columns.append(lvec)
-            infos += [(name, f"flex{i + 1}", "local", lv[i]) for i in range(n_eig)]
+            infos += [(name, "candidate", "local", value) for value in lv]
     lap("part_eigen")
 
     raw = np.hstack(columns)
     ortho, retained = mass_weighted_gram_schmidt(raw, dof_mass)
+    if not options.global_only:
+        # A part's softest eigenmode can repeat earlier modes outright (a part that is a whole
+        # component of the glyph: its bend is the whole-letter mode); the next one takes its place.
+        keep = _independent_eigenmodes(infos, retained, n_eig)
+        raw, infos = raw[:, keep], [infos[i] for i in keep]
+        counter: dict[str, int] = {}
+        for i, (part, kind, layer, value) in enumerate(infos):
+            if layer == "local":
+                counter[part] = counter.get(part, 0) + 1
+                infos[i] = (part, f"flex{counter[part]}", layer, value)
+        ortho, retained = mass_weighted_gram_schmidt(raw, dof_mass)
     layers = [layer for _, _, layer, _ in infos]
     local = [i for i, layer in enumerate(layers) if layer == "local"]
     redundancy = float(np.mean(1.0 - retained[local])) if local else float("nan")

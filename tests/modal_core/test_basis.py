@@ -131,7 +131,7 @@ def test_four_eigenmodes_per_part_ablation():
     assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() < 1e-8
 
 
-@pytest.mark.parametrize("char", ["k", "a", "8", "&", "\u00df"])
+@pytest.mark.parametrize("char", ["k", "a", "8", "&", "\u00df", "%", "@"])
 def test_characters_outside_the_table_get_two_to_four_automatic_parts(char):
     with pytest.warns(UserWarning, match="no entry in the part table"):
         basis = compute_basis(load_glyph(default_font(), char), char)
