@@ -90,8 +90,7 @@ class ModalBasis:
         """Mode displacements at canvas points: (Q, 2, n_modes)."""
         W = interpolation_matrix(self.mesh.vertices, self.mesh.triangles, points)
         per_vertex = self.fields.reshape(-1, 2, self.n_modes)
-        return np.einsum("qn,ndm->qdm", W.toarray(), per_vertex) if W.shape[0] < 256 else \
-            np.stack([W @ per_vertex[:, d, :] for d in range(2)], axis=1)
+        return np.stack([W @ per_vertex[:, d, :] for d in range(2)], axis=1)
 
     def at_source_points(self, points: np.ndarray) -> np.ndarray:
         """Mode displacements at points in source units (font/Blender), in source units per unit α."""
@@ -120,21 +119,27 @@ class ModalBasis:
         }
 
 
-def mass_weighted_gram_schmidt(raw: np.ndarray, dof_mass: np.ndarray):
-    """Project each column off the span of all columns before it (twice, for 1e-8 orthonormality).
+def mass_weighted_gram_schmidt(raw: np.ndarray, dof_mass: np.ndarray, accept=None):
+    """Project each column off the span of all kept columns before it (twice, for 1e-8
+    orthonormality). `accept(j, share)` may refuse column j given the energy share it keeps; a
+    refused column never enters the span.
 
-    Returns the orthonormalized columns and each column's retained energy share.
+    Returns the orthonormal kept columns, the indices kept, and each kept column's retained share.
     """
     q = np.zeros_like(raw)
-    retained = np.zeros(raw.shape[1])
+    kept, retained = [], []
     for j in range(raw.shape[1]):
+        n = len(kept)
         v = raw[:, j] / np.sqrt(np.dot(dof_mass * raw[:, j], raw[:, j]))
         for _ in range(2):
-            v = v - q[:, :j] @ (q[:, :j].T @ (dof_mass * v))
-        norm2 = float(np.dot(dof_mass * v, v))
-        retained[j] = norm2
-        q[:, j] = v / np.sqrt(norm2) if norm2 > 0 else 0.0
-    return q, retained
+            v = v - q[:, :n] @ (q[:, :n].T @ (dof_mass * v))
+        share = float(np.dot(dof_mass * v, v))
+        if accept is not None and not accept(j, share):
+            continue
+        q[:, n] = v / np.sqrt(share) if share > 0 else 0.0
+        kept.append(j)
+        retained.append(share)
+    return q[:, :len(kept)], kept, np.asarray(retained)
 
 
 def _mesh_components(mesh: Mesh) -> int:
@@ -150,24 +155,28 @@ def _nonrigid(values, vectors, scale):
     return values[keep], vectors[:, keep]
 
 
-def _independent_eigenmodes(infos, retained, per_part: int) -> list[int]:
-    """Columns to keep: every non-local mode, and per part its first `per_part` eigenmodes that
-    do not merely repeat the modes before them (in the full Gram–Schmidt order)."""
-    keep, taken = [], {}
-    for i, (part, _, layer, _) in enumerate(infos):
+def _first_independent_eigenmodes(infos, per_part: int):
+    """`accept` for Gram–Schmidt: every non-local mode, and per part its first `per_part`
+    eigenmodes that do not merely repeat the modes before them (the last candidates are taken
+    regardless, and refused later with a message, if too few are independent)."""
+    taken: dict[str, int] = {}
+    left = {}
+    for part, _, layer, _ in infos:
+        if layer == "local":
+            left[part] = left.get(part, 0) + 1
+
+    def accept(j: int, share: float) -> bool:
+        part, _, layer, _ = infos[j]
         if layer != "local":
-            keep.append(i)
-        elif taken.get(part, 0) < per_part and (retained[i] >= NEGLIGIBLE_RESIDUAL
-                                                or _remaining(infos, i) <= per_part - taken.get(part, 0)):
-            keep.append(i)
+            return True
+        left[part] -= 1
+        needed = per_part - taken.get(part, 0)
+        if needed > 0 and (share >= NEGLIGIBLE_RESIDUAL or left[part] < needed):
             taken[part] = taken.get(part, 0) + 1
-    return keep
+            return True
+        return False
 
-
-def _remaining(infos, i: int) -> int:
-    """How many candidates of the same part start at column i (it and those after it)."""
-    part = infos[i][0]
-    return sum(1 for info in infos[i:] if info[0] == part and info[2] == "local")
+    return accept
 
 
 def _rigid_modes(vertices, vertex_mass, weights) -> np.ndarray:
@@ -253,19 +262,17 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
             infos += [(name, "candidate", "local", value) for value in lv]
     lap("part_eigen")
 
+    # A part's softest eigenmode can repeat earlier modes outright (a part that is a whole
+    # component of the glyph: its bend is the whole-letter mode); a spare takes its place.
+    accept = None if options.global_only else _first_independent_eigenmodes(infos, n_eig)
     raw = np.hstack(columns)
-    ortho, retained = mass_weighted_gram_schmidt(raw, dof_mass)
-    if not options.global_only:
-        # A part's softest eigenmode can repeat earlier modes outright (a part that is a whole
-        # component of the glyph: its bend is the whole-letter mode); the next one takes its place.
-        keep = _independent_eigenmodes(infos, retained, n_eig)
-        raw, infos = raw[:, keep], [infos[i] for i in keep]
-        counter: dict[str, int] = {}
-        for i, (part, kind, layer, value) in enumerate(infos):
-            if layer == "local":
-                counter[part] = counter.get(part, 0) + 1
-                infos[i] = (part, f"flex{counter[part]}", layer, value)
-        ortho, retained = mass_weighted_gram_schmidt(raw, dof_mass)
+    ortho, kept, retained = mass_weighted_gram_schmidt(raw, dof_mass, accept)
+    raw, infos = raw[:, kept], [infos[j] for j in kept]
+    flex: dict[str, int] = {}
+    for i, (part, kind, layer, value) in enumerate(infos):
+        if layer == "local":
+            flex[part] = flex.get(part, 0) + 1
+            infos[i] = (part, f"flex{flex[part]}", layer, value)
     layers = [layer for _, _, layer, _ in infos]
     local = [i for i, layer in enumerate(layers) if layer == "local"]
     redundancy = float(np.mean(1.0 - retained[local])) if local else float("nan")

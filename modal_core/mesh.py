@@ -61,6 +61,11 @@ def allocate_by_length(lengths: np.ndarray, total: int, minimum: int = 4) -> np.
     return counts
 
 
+def ring_length(ring: np.ndarray) -> float:
+    """Perimeter of a closed ring given open (its first point not repeated)."""
+    return float(np.linalg.norm(ring - np.roll(ring, 1, axis=0), axis=1).sum())
+
+
 def resample_ring(ring: np.ndarray, n: int) -> np.ndarray:
     """n points spread uniformly by arc length around a closed ring."""
     closed = np.vstack([ring, ring[:1]])
@@ -72,7 +77,7 @@ def resample_ring(ring: np.ndarray, n: int) -> np.ndarray:
 
 def coarse_boundary(region, n_points: int = BOUNDARY_POINTS, sigma: float = SMOOTHING_SIGMA) -> list[np.ndarray]:
     rings = region_rings(region)
-    lengths = np.array([np.linalg.norm(np.diff(np.vstack([r, r[:1]]), axis=0), axis=1).sum() for r in rings])
+    lengths = np.array([ring_length(r) for r in rings])
     counts = allocate_by_length(lengths, n_points)
     return [gaussian_filter1d(resample_ring(r, n), sigma, axis=0, mode="wrap") for r, n in zip(rings, counts)]
 

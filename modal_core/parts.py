@@ -58,7 +58,7 @@ class Partition:
 
     def label_points(self, points: np.ndarray) -> np.ndarray:
         """Part of arbitrary canvas points: the label of the nearest axis point."""
-        _, nearest = cKDTree(self.axis.nodes).query(np.asarray(points, float).reshape(-1, 2))
+        _, nearest = self.axis.tree.query(np.asarray(points, float).reshape(-1, 2))
         return self.axis_labels[nearest]
 
 
@@ -70,9 +70,8 @@ def _seed_positions(specs, bounds) -> np.ndarray:
 
 def _snap_distinct(axis: MedialAxis, positions: np.ndarray) -> np.ndarray:
     """Nearest axis node per seed, never the same node for two seeds."""
-    tree = cKDTree(axis.nodes)
     k = min(len(axis), len(positions) + 1)
-    _, order = tree.query(positions, k=k)
+    _, order = axis.tree.query(positions, k=k)
     order = np.asarray(order).reshape(len(positions), k)
     chosen: list[int] = []
     for candidates in order:
@@ -140,7 +139,7 @@ def joint_weights(vertices: np.ndarray, labels: np.ndarray, bands: list[float], 
 
 def partition(region, mesh: Mesh, letter: str | None) -> Partition:
     axis = medial_axis(region)
-    nearest_axis_node = cKDTree(axis.nodes).query(mesh.vertices)[1]
+    nearest_axis_node = axis.tree.query(mesh.vertices)[1]
     height = region.bounds[3] - region.bounds[1]
     specs = part_table().get(letter) if letter else None
     if specs:
