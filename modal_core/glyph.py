@@ -70,20 +70,29 @@ def family_name(font: TTFont) -> str:
 
 def load_glyph(font_path, char: str) -> Outline:
     """The outline of `char` in `font_path`, in font units (y up)."""
-    if not isinstance(char, str) or len(char) != 1:
-        raise FontError(f"expected exactly one character, got {char!r}; one letter per object for now")
+    return load_glyphs(font_path, [char])[0]
+
+
+def load_glyphs(font_path, chars) -> list[Outline]:
+    """The outlines of several characters of one font, which is opened (and parsed) once."""
+    for char in chars:
+        if not isinstance(char, str) or len(char) != 1:
+            raise FontError(f"expected exactly one character, got {char!r}; one letter per object for now")
     font = open_font(font_path)
     try:
-        cmap = font.getBestCmap() or {}
-        glyph_name = cmap.get(ord(char))
-        if glyph_name is None:
-            raise FontError(f"the font {family_name(font)!r} has no glyph for {char!r} (U+{ord(char):04X}); "
-                            "choose another font or character")
-        glyph_set = font.getGlyphSet()
-        pen = _CubicContourPen(glyph_set)
-        glyph_set[glyph_name].draw(pen)
+        cmap, glyph_set = font.getBestCmap() or {}, font.getGlyphSet()
+        return [_glyph_outline(font, cmap, glyph_set, font_path, char) for char in chars]
     finally:
         font.close()
+
+
+def _glyph_outline(font: TTFont, cmap: dict, glyph_set, font_path, char: str) -> Outline:
+    glyph_name = cmap.get(ord(char))
+    if glyph_name is None:
+        raise FontError(f"the font {family_name(font)!r} has no glyph for {char!r} (U+{ord(char):04X}); "
+                        "choose another font or character")
+    pen = _CubicContourPen(glyph_set)
+    glyph_set[glyph_name].draw(pen)
     if pen._open_contours:
         raise FontError(f"the glyph for {char!r} has {pen._open_contours} open contour(s); fonts must close their paths")
     if not pen.contours:

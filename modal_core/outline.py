@@ -184,6 +184,11 @@ def winding_numbers(points: np.ndarray, polygons: list[np.ndarray]) -> np.ndarra
     return total
 
 
+def filled(winding: np.ndarray, fill_rule: str) -> np.ndarray:
+    """Where winding numbers are ink under a fill rule."""
+    return winding != 0 if fill_rule == "nonzero" else winding % 2 == 1
+
+
 def filled_region(outline: Outline, pieces_per_segment: int = 16):
     """The ink as a shapely (Multi)Polygon, resolved by the outline's fill rule.
 
@@ -198,7 +203,7 @@ def filled_region(outline: Outline, pieces_per_segment: int = 16):
         raise OutlineError("the outline encloses no area; pick a glyph with ink")
     reps = np.array([f.representative_point().coords[0] for f in faces])
     wn = winding_numbers(reps, rings)
-    inside = wn != 0 if outline.fill_rule == "nonzero" else (wn % 2) == 1
+    inside = filled(wn, outline.fill_rule)
     region = unary_union([f for f, keep in zip(faces, inside) if keep])
     if region.is_empty or region.area <= 0:
         raise OutlineError("the outline encloses no filled area under its fill rule; check contour directions")

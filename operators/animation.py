@@ -98,8 +98,7 @@ def bake(obj) -> None:
     letter = obj.modal_letter
     frames = loop_frames_closed(letter.start_frame, letter.loop_frames)
     values = slider_values(drive_of(letter), frames, letter.start_frame, letter.loop_frames)
-    remove_drivers(obj)
-    unbake(obj)
+    stop(obj)
     key, paths = _value_paths(obj)
     anim = key.animation_data or key.animation_data_create()
     if anim.action is None:
@@ -133,9 +132,20 @@ def unbake(obj) -> None:
             bpy.data.actions.remove(action)
 
 
-def clear(obj) -> None:
-    """Back to plain sliders at rest."""
+def stop(obj) -> None:
+    """No drivers and no baked keyframes: the sliders hold still where they are."""
     remove_drivers(obj)
     unbake(obj)
+
+
+def play(obj) -> None:
+    """The live sine drivers, in place of any baked keyframes."""
+    unbake(obj)
+    write_drivers(obj)
+
+
+def clear(obj) -> None:
+    """Back to plain sliders at rest."""
+    stop(obj)
     for kb in _key_blocks(obj)[1]:
         kb.value = 0.0

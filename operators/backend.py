@@ -61,10 +61,10 @@ class ChildProcess:
     (EXIT, return code, whatever `conclude(return code)` gave, computed on the reader thread)."""
 
     def __init__(self, argv: list[str], log_path: Path, conclude=None):
-        self.argv, self.log_path = argv, Path(log_path)
+        self.argv = argv
         self.lines: queue.SimpleQueue = queue.SimpleQueue()
         try:
-            with open(self.log_path, "wb") as log:  # stderr: tracebacks and library chatter, kept on disk
+            with open(log_path, "wb") as log:  # stderr: tracebacks and library chatter, kept on disk
                 self.process = subprocess.Popen(
                     argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log, env=clean_environment(),
                     text=True, encoding="utf-8", errors="replace", creationflags=WINDOWS_FLAGS)

@@ -25,8 +25,7 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
         obj = modal_object(context)
         letter = obj.modal_letter
         # Drivers off first, so filling the settings does not rewrite them at every field.
-        animation.remove_drivers(obj)
-        animation.unbake(obj)
+        animation.stop(obj)
         drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed)
         animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
         letter.preset, letter.seed = self.preset, self.seed
@@ -41,9 +40,7 @@ class MKT_OT_apply_drive(ModalCurveOperator, bpy.types.Operator):
     bl_label = "Apply Drive"
 
     def execute(self, context):
-        obj = modal_object(context)
-        animation.unbake(obj)
-        animation.write_drivers(obj)
+        animation.play(modal_object(context))
         return {'FINISHED'}
 
 
@@ -77,19 +74,10 @@ class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
     bl_idname = "mkt.unbake_drive"
     bl_label = "Unbake"
 
-    @classmethod
-    def poll(cls, context):
-        if not super().poll(context):
-            return False
-        if not animation.is_baked(modal_object(context)):
-            cls.poll_message_set("Nothing is baked")
-            return False
-        return True
+    checks = ((animation.is_baked, "Nothing is baked"),)
 
     def execute(self, context):
-        obj = modal_object(context)
-        animation.unbake(obj)
-        animation.write_drivers(obj)
+        animation.play(modal_object(context))
         return {'FINISHED'}
 
 

@@ -11,30 +11,39 @@ from . import animation
 from .letter import LetterError, make_modal_letter, text_outline, the_letter
 
 
+def is_modal_curve(obj) -> bool:
+    return obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal
+
+
 def source_text(obj):
     """The text object Compute Modes reads: the active text, or the one a modal curve came from."""
-    if obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal:
-        return obj.modal_letter.source
-    return obj
+    return obj.modal_letter.source if is_modal_curve(obj) else obj
 
 
 def modal_object(context):
     obj = context.active_object
-    return obj if obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal else None
+    return obj if is_modal_curve(obj) else None
 
 
 NOT_MODAL = "Select a curve made by Compute Modes"
 
 
 class ModalCurveOperator:
-    """Shared poll: operators that act on the active modal curve."""
+    """Shared poll: operators that act on the active modal curve, when each of `checks` — pairs of
+    test(obj) and the message (with {name}) that says why not — passes."""
     bl_options = {'REGISTER', 'UNDO'}
+    checks = ()
 
     @classmethod
     def poll(cls, context):
-        if modal_object(context) is None:
+        obj = modal_object(context)
+        if obj is None:
             cls.poll_message_set(NOT_MODAL)
             return False
+        for test, message in cls.checks:
+            if not test(obj):
+                cls.poll_message_set(message.format(name=obj.name))
+                return False
         return True
 
 
@@ -111,16 +120,8 @@ class MKT_OT_reset_modes(ModalCurveOperator, bpy.types.Operator):
     """Set every mode's slider back to 0 (the letter at rest)"""
     bl_idname = "mkt.reset_modes"
     bl_label = "Reset"
-
-    @classmethod
-    def poll(cls, context):
-        if not super().poll(context):
-            return False
-        obj = modal_object(context)
-        if animation.is_driven(obj) or animation.is_baked(obj):
-            cls.poll_message_set("The drive moves the sliders: Remove Drive first")
-            return False
-        return True
+    checks = ((lambda obj: not (animation.is_driven(obj) or animation.is_baked(obj)),
+               "The drive moves the sliders: Remove Drive first"),)
 
     def execute(self, context):
         animation.clear(modal_object(context))

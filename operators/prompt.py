@@ -14,7 +14,7 @@ from bpy.props import BoolProperty, IntProperty, StringProperty
 from ..sds_backend import protocol
 from . import prompt_io, tasks
 from .backend import BackendError
-from .modes import NOT_MODAL, modal_object
+from .modes import ModalCurveOperator, modal_object
 from .preferences import MKT_Preferences, user_dir
 
 
@@ -29,38 +29,29 @@ def backend_python(prefs):
     return python
 
 
-def _poll(cls, context, *checks) -> bool:
-    """The active object is a modal curve passing every (test(obj, job), message) check; otherwise
-    the poll message says why not."""
-    obj = modal_object(context)
-    if obj is None:
-        cls.poll_message_set(NOT_MODAL)
-        return False
+def _live(obj) -> bool:
     job = tasks.job_of(obj)
-    for test, message in checks:
-        if not test(obj, job):
-            cls.poll_message_set(message.format(name=obj.name))
-            return False
-    return True
+    return job is not None and job.live
 
 
-IDLE = (lambda obj, job: job is None or not job.live, "'{name}' has a job running: Cancel it first")
-LIVE = (lambda obj, job: job is not None and job.live, "No job is running for '{name}'")
-RESUMABLE = (lambda obj, job: job is not None and job.resumable,
-             "Nothing to resume: '{name}' has no cancelled or stopped job with a checkpoint")
-HAS_RESULT = (lambda obj, job: bool(obj.modal_letter.prompt.job_dir), "'{name}' has no Animate from Prompt result")
+def _resumable(obj) -> bool:
+    job = tasks.job_of(obj)
+    return job is not None and job.resumable
 
 
-class _JobOperator:
+IDLE = (lambda obj: not _live(obj), "'{name}' has a job running: Cancel it first")
+LIVE = (_live, "No job is running for '{name}'")
+RESUMABLE = (_resumable, "Nothing to resume: '{name}' has no cancelled or stopped job with a checkpoint")
+HAS_RESULT = (lambda obj: bool(obj.modal_letter.prompt.job_dir), "'{name}' has no Animate from Prompt result")
+
+
+class _JobOperator(ModalCurveOperator):
     """Shared by start and resume: the wait that background mode needs."""
+    checks = (IDLE,)
 
     wait: BoolProperty(name="Wait", options={'SKIP_SAVE', 'HIDDEN'},
                        description="Block until the job ends (the default in background mode, where timers "
                                    "do not run)")
-
-    @classmethod
-    def poll(cls, context):
-        return _poll(cls, context, IDLE)
 
     def run(self, context, job_for_object):
         obj = modal_object(context)
@@ -129,10 +120,7 @@ class MKT_OT_resume_prompt(_JobOperator, bpy.types.Operator):
     bl_idname = "mkt.resume_prompt"
     bl_label = "Resume"
     bl_options = {'REGISTER'}
-
-    @classmethod
-    def poll(cls, context):
-        return _poll(cls, context, IDLE, RESUMABLE)
+    checks = (IDLE, RESUMABLE)
 
     def execute(self, context):
         stopped = tasks.job_of(modal_object(context))
@@ -140,14 +128,12 @@ class MKT_OT_resume_prompt(_JobOperator, bpy.types.Operator):
                                                                      resume=True))
 
 
-class MKT_OT_cancel_prompt(bpy.types.Operator):
+class MKT_OT_cancel_prompt(ModalCurveOperator, bpy.types.Operator):
     """Stop the job at its next step; its folder keeps a checkpoint to resume from, the scene stays as it was"""
     bl_idname = "mkt.cancel_prompt"
     bl_label = "Cancel"
-
-    @classmethod
-    def poll(cls, context):
-        return _poll(cls, context, LIVE)
+    bl_options = {'REGISTER'}
+    checks = (LIVE,)
 
     def execute(self, context):
         job = tasks.job_of(modal_object(context))
@@ -156,16 +142,12 @@ class MKT_OT_cancel_prompt(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_apply_prompt_result(bpy.types.Operator):
+class MKT_OT_apply_prompt_result(ModalCurveOperator, bpy.types.Operator):
     """Apply the object's Animate from Prompt result again from its job folder: sculpted base, drive and
     drivers (after reopening the file, or after editing the drive)"""
     bl_idname = "mkt.apply_prompt_result"
     bl_label = "Apply Result"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        return _poll(cls, context, HAS_RESULT, IDLE)
+    checks = (HAS_RESULT, IDLE)
 
     def execute(self, context):
         obj = modal_object(context)

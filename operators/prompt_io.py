@@ -90,10 +90,9 @@ def new_job_dir(root: Path, name: str) -> Path:
     return folder
 
 
-def _spline_counts(obj) -> list[int]:
-    letter = obj.modal_letter
+def _spline_counts(obj, stored: StoredBasis) -> list[int]:
     counts = [len(s.bezier_points) for s in obj.data.splines]
-    if sum(counts) != len(StoredBasis.from_record(letter["basis"]).point_parts) or \
+    if sum(counts) != len(stored.point_parts) or \
             any(s.type != 'BEZIER' for s in obj.data.splines):
         raise PromptError(f"'{obj.name}' no longer has the points Compute Modes gave it (was it edited?): "
                           "press Compute Modes again")
@@ -105,7 +104,7 @@ def job_for(obj, caption: str, settings: dict) -> dict:
     letter = obj.modal_letter
     stored = StoredBasis.from_record(letter["basis"])
     key = obj.data.shape_keys
-    counts = _spline_counts(obj)
+    counts = _spline_counts(obj, stored)
     attributes, points = protocol_order(counts)
     rest = stored.transform.to_canvas(key_points(key.reference_key)[attributes, points, :2])
     moved = [stored.transform.to_canvas(key_points(key.key_blocks[m.key])[attributes, points, :2])
@@ -124,15 +123,15 @@ def job_for(obj, caption: str, settings: dict) -> dict:
         raise PromptError(str(exc)) from exc
 
 
-def _checked_drive(obj, job: dict, result: dict) -> tuple[np.ndarray, dict]:
+def _checked_drive(obj, stored: StoredBasis, counts: list[int], job: dict, result: dict) -> tuple[np.ndarray, dict]:
     """The result's amplitudes and its phases by group name, once the job is known to be this object's
     and every field the writing reads is there. The protocol has checked the job (with its settings
     completed) and the result's shapes and numbers; what it leaves is checked here."""
     letter = obj.modal_letter
     settings = job["settings"]
     if [m["name"] for m in job["basis"]["modes"]] != [m.name for m in letter.modes] or \
-            [len(c) for c in job["outline"]["contours"]] != [3 * n for n in _spline_counts(obj)] or \
-            job["transform"] != StoredBasis.from_record(letter["basis"]).transform.to_dict():
+            [len(c) for c in job["outline"]["contours"]] != [3 * n for n in counts] or \
+            job["transform"] != stored.transform.to_dict():
         raise PromptError(f"the job was made from other modes than '{obj.name}''s (recomputed since?): "
                           "run Animate from Prompt again")
     if settings["harmonics"] != HARMONICS or settings["free_drive"]:
@@ -151,7 +150,7 @@ def _checked_drive(obj, job: dict, result: dict) -> tuple[np.ndarray, dict]:
     return np.asarray(result["amplitudes"], float), dict(zip(names, result["phases"]))
 
 
-def _write_sculpted(obj, job: dict, result: dict) -> None:
+def _write_sculpted(obj, counts: list[int], job: dict, result: dict) -> None:
     """The sculpted base as its own key at value 1; none when the shape was frozen."""
     key = obj.data.shape_keys
     name = sculpted_key_name(obj.modal_letter)
@@ -160,7 +159,7 @@ def _write_sculpted(obj, job: dict, result: dict) -> None:
         if earlier is not None:
             obj.shape_key_remove(earlier)
         return
-    attributes, points = protocol_order(_spline_counts(obj))
+    attributes, points = protocol_order(counts)
     base = CanvasTransform(**job["transform"]).from_canvas([p for c in result["base_outline"] for p in c])
     sculpted = key_points(key.reference_key)
     sculpted[attributes, points, :2] = base
@@ -175,12 +174,13 @@ def apply_result(obj, job_dir, job: dict, result: dict) -> None:
     """Sculpted base, drive and drivers, and the record of where they came from. `job` and `result`
     come from `read_finished`; everything about this object is checked before anything is written,
     so a refused result leaves the object as it was."""
-    amplitudes, phases = _checked_drive(obj, job, result)
     letter = obj.modal_letter
+    stored = StoredBasis.from_record(letter["basis"])
+    counts = _spline_counts(obj, stored)
+    amplitudes, phases = _checked_drive(obj, stored, counts, job, result)
     settings = job["settings"]
-    animation.remove_drivers(obj)  # first: filling the settings would rewrite them field by field
-    animation.unbake(obj)
-    _write_sculpted(obj, job, result)
+    animation.stop(obj)  # first: filling the settings would rewrite the drivers field by field
+    _write_sculpted(obj, counts, job, result)
     letter.a_max, letter.speed = settings["a_max"], settings["speed"]
     animation.set_drive(letter, amplitudes, phases)
     animation.write_drivers(obj)

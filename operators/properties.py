@@ -13,7 +13,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
 from ..modal_core.drive import A_MAX, HARMONICS
 from ..modal_core.presets import PRESETS
 from ..modal_core.timeline import KEY_UNIT, SLIDER_LIMIT
-from . import animation
+from . import animation, tasks
 
 
 def _drive_changed(self, context):
@@ -21,10 +21,7 @@ def _drive_changed(self, context):
 
 
 def _redraw_viewports(self, context):
-    for window in context.window_manager.windows:
-        for area in window.screen.areas:
-            if area.type == 'VIEW_3D':
-                area.tag_redraw()
+    tasks.redraw(('VIEW_3D',))
 
 
 def _text_objects(self, obj):

@@ -283,10 +283,10 @@ def _start_next() -> None:
             return
 
 
-def _redraw() -> None:
+def redraw(area_types=UI_AREAS) -> None:
     for window in bpy.context.window_manager.windows:
         for area in window.screen.areas:
-            if area.type in UI_AREAS:
+            if area.type in area_types:
                 area.tag_redraw()
 
 
@@ -308,7 +308,7 @@ def tick() -> float | None:
     if SETUP is not None and SETUP.live:
         changed |= SETUP.update()
     if changed:
-        _redraw()
+        redraw()
     return TICK if _busy() else None
 
 

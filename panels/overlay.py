@@ -22,13 +22,29 @@ def parts_geometry(obj):
     letter = obj.modal_letter
     if obj.type != 'CURVE' or not (letter.show_parts and letter.is_modal) or obj.data.shape_keys is None:
         return None
-    stored = StoredBasis.from_record(letter["basis"])
+    stored, colours, triangles = _static_geometry(obj)
     blocks = obj.data.shape_keys.key_blocks
     xy = stored.mesh_displaced(KEY_UNIT * np.array([blocks[mode.key].value for mode in letter.modes]))
     local = np.column_stack([xy, np.zeros(len(xy)), np.ones(len(xy))])
     world = (local @ np.array(obj.matrix_world).T)[:, :3]
-    colours = np.column_stack([stored.vertex_colours(), np.full(len(xy), OPACITY)])
-    return world.astype(np.float32), colours.astype(np.float32), stored.triangles.astype(np.int32)
+    return world.astype(np.float32), colours, triangles
+
+
+_STATIC = {}  # object session_uid -> (stored basis, RGBA colours, triangles)
+_STATIC_LIMIT = 64
+
+
+def _static_geometry(obj):
+    """What does not move with the sliders, parsed once per object rather than on every redraw.
+    Compute Modes writes the basis once, on a new object, so the object's session_uid is the key."""
+    entry = _STATIC.get(obj.session_uid)
+    if entry is None:
+        if len(_STATIC) >= _STATIC_LIMIT:
+            _STATIC.clear()
+        stored = StoredBasis.from_record(obj.modal_letter["basis"])
+        colours = np.column_stack([stored.vertex_colours(), np.full(len(stored.vertices), OPACITY)])
+        entry = _STATIC[obj.session_uid] = (stored, colours.astype(np.float32), stored.triangles.astype(np.int32))
+    return entry
 
 
 def _draw():
@@ -53,3 +69,4 @@ def unregister():
     global _handle
     bpy.types.SpaceView3D.draw_handler_remove(_handle, 'WINDOW')
     _handle = None
+    _STATIC.clear()

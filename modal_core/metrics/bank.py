@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from ..errors import ModalCoreError
-from ..glyph import load_glyph
+from ..glyph import load_glyphs
 from ..outline import Outline
 from ..typefaces import typeface_bank
 
@@ -34,8 +34,7 @@ class BankGlyph:
 def bank_glyphs() -> tuple[BankGlyph, ...]:
     glyphs = []
     for face in typeface_bank():
-        for letter in ALPHABET:
-            outline = load_glyph(face.path, letter)
+        for letter, outline in zip(ALPHABET, load_glyphs(face.path, ALPHABET)):
             canvas = outline.transformed(outline.canvas_transform())
             glyphs.append(BankGlyph(face.family, face.slug, letter, outline, canvas))
     return tuple(glyphs)

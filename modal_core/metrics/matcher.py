@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..outline import winding_numbers
+from ..outline import filled, winding_numbers
 from .bank import ALPHABET, bank_family, bank_glyphs, check_letter
 from .clip import Clip
 
@@ -39,7 +39,7 @@ def ink_mask(contours: list[np.ndarray], fill_rule: str = "nonzero") -> np.ndarr
     offsets = (np.arange(BOX) + 0.5 - BOX / 2) * size / BOX
     xs, ys = np.meshgrid(offsets + (low[0] + high[0]) / 2, offsets + (low[1] + high[1]) / 2)
     winding = winding_numbers(np.column_stack([xs.ravel(), ys.ravel()]), contours)
-    return winding != 0 if fill_rule == "nonzero" else winding % 2 == 1
+    return filled(winding, fill_rule)
 
 
 @dataclass(frozen=True)

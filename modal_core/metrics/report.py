@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..basis import BasisOptions, ModalBasis, compute_basis
-from ..drive import A_MAX, FRAMES_PER_LOOP, HARMONICS, Drive, phase_groups
+from ..drive import A_MAX, HARMONICS, Drive, phase_groups
 from ..typefaces import typeface_bank
 from .bank import ALPHABET, bank_glyphs
 from .clip import Clip
@@ -50,13 +50,18 @@ def free_coefficients(coefficients: np.ndarray, rng: np.random.Generator) -> np.
     return free * np.sqrt((coefficients ** 2).mean(axis=0) / (free ** 2).mean(axis=0))
 
 
-def driven_clip(basis: ModalBasis, coefficients: np.ndarray) -> Clip:
-    """The basis's outline (canvas px) displaced by coefficients (T, n_modes), one frame per row."""
+def outline_modes(basis: ModalBasis):
+    """The basis's flattened outline (canvas px), its modes there (Q, 2, n_modes), its contour ids."""
     contours = basis.outline.flatten(PIECES_PER_SEGMENT)
     rest = np.vstack(contours)
-    frames = rest + np.einsum("qdm,tm->tqd", basis.at_points(rest), coefficients)
-    ids = np.repeat(np.arange(len(contours)), [len(c) for c in contours])
-    return Clip(frames, ids, letter=basis.letter)
+    return rest, basis.at_points(rest), np.repeat(np.arange(len(contours)), [len(c) for c in contours])
+
+
+def driven_clip(basis: ModalBasis, coefficients: np.ndarray, modes=None) -> Clip:
+    """The basis's outline displaced by coefficients (T, n_modes), one frame per row; `modes` is
+    `outline_modes(basis)` when the caller drives one basis many times."""
+    rest, displacement, ids = modes or outline_modes(basis)
+    return Clip(rest + np.einsum("qdm,tm->tqd", displacement, coefficients), ids, letter=basis.letter)
 
 
 @dataclass(frozen=True)
@@ -73,16 +78,19 @@ class GlyphClaims:
 def glyph_claims(slug: str, letter: str, outline, seeds: int) -> GlyphClaims:
     full = compute_basis(outline, letter)
     global_only = compute_basis(outline, letter, BasisOptions(global_only=True))
-    times = np.arange(FRAMES_PER_LOOP) / FRAMES_PER_LOOP
+    full_modes, global_modes = outline_modes(full), outline_modes(global_only)
     conc_full, conc_global, harmonic, free = [], [], [], []
     for seed in range(seeds):
-        coefficients = random_drive(full, np.random.default_rng(seed)).coefficients(times)
-        clip = driven_clip(full, coefficients)
-        conc_full.append(motion_metrics(clip).concentration)
-        harmonic.append(_above_third(clip))
-        free.append(_above_third(driven_clip(full, free_coefficients(coefficients, np.random.default_rng(seed)))))
-        global_coefficients = random_drive(global_only, np.random.default_rng(seed)).coefficients(times)
-        conc_global.append(motion_metrics(driven_clip(global_only, global_coefficients)).concentration)
+        drive = random_drive(full, np.random.default_rng(seed))
+        coefficients = drive.coefficients(drive.loop_times())
+        metrics = motion_metrics(driven_clip(full, coefficients, full_modes))
+        conc_full.append(metrics.concentration)
+        harmonic.append(float(metrics.harmonic_power[3]))
+        free_clip = driven_clip(full, free_coefficients(coefficients, np.random.default_rng(seed)), full_modes)
+        free.append(_above_third(free_clip))
+        drive = random_drive(global_only, np.random.default_rng(seed))
+        conc_global.append(motion_metrics(driven_clip(global_only, drive.coefficients(drive.loop_times()),
+                                                      global_modes)).concentration)
     return GlyphClaims(slug, letter, full.redundancy, conc_full, conc_global, harmonic, free)
 
 

@@ -4,7 +4,7 @@ import warnings
 import pytest
 
 from modal_core.basis import compute_basis
-from modal_core.glyph import load_glyph
+from modal_core.glyph import load_glyph, load_glyphs
 from modal_core.typefaces import default_font, typeface_bank
 
 
@@ -13,8 +13,8 @@ def bank_bases():
     """Every uppercase letter of every bundled face: {(slug, letter): ModalBasis}."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a table letter must never fall back to automatic parts
-        return {(face.slug, c): compute_basis(load_glyph(face.path, c), c)
-                for face in typeface_bank() for c in string.ascii_uppercase}
+        return {(face.slug, c): compute_basis(outline, c) for face in typeface_bank()
+                for c, outline in zip(string.ascii_uppercase, load_glyphs(face.path, string.ascii_uppercase))}
 
 
 @pytest.fixture(scope="session")
