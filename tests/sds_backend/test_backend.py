@@ -101,14 +101,18 @@ def test_sigterm_then_resume_equals_an_uninterrupted_run(finished, tiny_pipeline
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     proc = subprocess.Popen([sys.executable, "-m", "sds_backend", "run", str(tmp_path)], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    cancelled = None
     for line in proc.stdout:
         event = protocol.parse_event(line)
         if event and event["event"] == "step" and event["step"] == 7:
-            proc.send_signal(signal.SIGTERM)
+            proc.send_signal(signal.SIGTERM)  # the step under way when it lands still finishes
+        if event and event["event"] == "cancelled":
+            cancelled = event["step"]
     assert proc.wait(timeout=120) == EXIT_CANCELLED
+    assert cancelled is not None and 7 <= cancelled < 20
     assert not (tmp_path / protocol.RESULT_FILE).exists()
     code, events = run(tmp_path, resume=True)
-    assert code == EXIT_DONE and events[0]["step"] == 7
+    assert code == EXIT_DONE and events[0]["step"] == cancelled
     a = json.loads((reference / protocol.RESULT_FILE).read_text())
     b = json.loads((tmp_path / protocol.RESULT_FILE).read_text())
     assert a["amplitudes"] == b["amplitudes"] and a["phases"] == b["phases"] and a["frames"] == b["frames"]
