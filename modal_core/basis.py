@@ -1,6 +1,14 @@
 """The hierarchical mode basis (paper §3.2): per-part rigid modes, the softest whole-letter mode,
 per-part localized eigenmodes; mass-weighted Gram–Schmidt in that order; unit RMS.
 
+Two forms of the same span. `fields` are the modes as solved: a part's hinge, the letter's
+softest bend, a part's own softest bends, each smooth because it is an energy minimum; they are
+what the sliders, presets and drivers play. `orthogonal_fields` are the paper's: each projected
+off all modes before it. A projected mode keeps only its residue (1–40 % of it), which is stiff
+and sits in the joint bands and at free tips, so played at unit size it shows lumps and notches;
+the optimizer still learns in those orthogonal coordinates (`amplitude_map`), and what it learns
+is played on the solved modes.
+
 Modes live on the coarse mesh's degrees of freedom ([x0, y0, x1, y1, ...], canvas px) and are
 carried to any outline points by `ModalBasis.at_points`. The lumped mass has unit total, so an
 M-orthonormal mode is also a mode of unit (mass-weighted) RMS displacement.
@@ -60,8 +68,8 @@ class ModalBasis:
     mesh: Mesh
     partition: Partition
     modes: list[ModeInfo]
-    fields: np.ndarray  # (2N, n_modes) on mesh DOFs, canvas px
-    solved_fields: np.ndarray  # (2N, n_modes) as solved (closed form / eigensolver), unit RMS, not orthogonalized
+    fields: np.ndarray  # (2N, n_modes) the modes as solved (closed form / eigensolver), unit RMS: what plays
+    orthogonal_fields: np.ndarray  # (2N, n_modes) the paper's basis: each projected off all before it
     vertex_mass: np.ndarray  # (N,), unit total
     options: BasisOptions
     stiffness: sp.csr_matrix
@@ -82,9 +90,19 @@ class ModalBasis:
         return sp.diags(np.repeat(self.vertex_mass, 2))
 
     def gram(self) -> np.ndarray:
-        """ΦᵀMΦ: the identity when orthogonalized."""
+        """ΦᵀMΦ of the orthogonalized basis: the identity."""
         m = np.repeat(self.vertex_mass, 2)
-        return self.fields.T @ (m[:, None] * self.fields)
+        return self.orthogonal_fields.T @ (m[:, None] * self.orthogonal_fields)
+
+    def amplitude_map(self) -> np.ndarray:
+        """R (n_modes, n_modes), upper triangular: `fields` = `orthogonal_fields` @ R, so amplitudes β
+        of the orthogonalized modes are amplitudes R⁻¹β of the solved ones. The optimizer learns
+        in the paper's orthogonal coordinates through it; the identity in the "no
+        orthogonalization" ablation."""
+        if not self.options.orthogonalize:
+            return np.eye(self.n_modes)
+        m = np.repeat(self.vertex_mass, 2)
+        return np.triu(self.orthogonal_fields.T @ (m[:, None] * self.fields))
 
     def at_points(self, points: np.ndarray) -> np.ndarray:
         """Mode displacements at canvas points: (Q, 2, n_modes)."""
@@ -180,11 +198,19 @@ def _first_independent_eigenmodes(infos, per_part: int):
 
 
 def _rigid_modes(vertices, vertex_mass, weights) -> np.ndarray:
-    """Per part: x, y, and rotation about the part's (weighted) centroid, times w_r."""
+    """Per part: x, y, and rotation about the part's joint, times its blend weight (a partition of unity).
+
+    The paper turns a part about its centroid; about its joint (the weighted centroid of the band
+    where it blends into its neighbours) spans the same three fields with x and y, so the basis
+    reaches exactly what it did, but the rotation alone swings the part like a hinge instead of
+    shearing the joint by the lever arm from the centroid (lumps and pinches at every junction).
+    """
     cols = []
     for w in weights:
-        centroid = (w * vertex_mass) @ vertices / (w * vertex_mass).sum()
-        cols.append(rigid_fields(vertices, centroid) * np.repeat(w, 2)[:, None])
+        band = w * (1.0 - w) * vertex_mass
+        pivot_weights = band if band.sum() > 1e-9 * vertex_mass.sum() else w * vertex_mass
+        pivot = pivot_weights @ vertices / pivot_weights.sum()
+        cols.append(rigid_fields(vertices, pivot) * np.repeat(w, 2)[:, None])
     return np.hstack(cols)
 
 
@@ -240,7 +266,7 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
             infos.append(("whole", f"bend{i + 1}", "whole", whole_values[i]))
         columns.append(whole_vectors)
     else:
-        rigid = _rigid_modes(V, vertex_mass, parts.weights)
+        rigid = _rigid_modes(V, vertex_mass, parts.blend)
         for name in parts.names:
             infos += [(name, kind, "rigid", np.nan) for kind in RIGID_KINDS]
         infos.append(("whole", "bend", "whole", whole_values[0]))
@@ -281,14 +307,9 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
         raise ModalCoreError(f"mode {bad[0]}.{bad[1]} only repeats earlier modes; the part is too small "
                              "or the glyph too thin for its basis")
     solved = raw / np.sqrt(np.einsum("im,i,im->m", raw, dof_mass, raw))
-    if options.orthogonalize:
-        fields = ortho
-    else:
-        fields = solved
-        retained = np.ones_like(retained)
     lap("orthogonalize")
 
     modes = [ModeInfo(f"{part}.{kind}", part, kind, layer, float(lam), float(kept))
              for (part, kind, layer, lam), kept in zip(infos, retained)]
-    return ModalBasis(letter, canvas, transform, mesh, parts, modes, fields, solved, vertex_mass, options,
+    return ModalBasis(letter, canvas, transform, mesh, parts, modes, solved, ortho, vertex_mass, options,
                       K, rigid_eigenvalues, redundancy, residual, timings)

@@ -54,8 +54,8 @@ class Drive:
     def loop_times(self, frames: int = FRAMES_PER_LOOP) -> np.ndarray:
         return np.arange(frames) / frames
 
-    def simple_expression(self, mode: int, start_frame: float, loop_frames: float) -> str:
-        """α_mode as a Blender *simple expression* of `frame` (no Python needed to play it).
+    def simple_expression(self, mode: int, start_frame: float, loop_frames: float, scale: float = 1.0) -> str:
+        """scale · α_mode as a Blender *simple expression* of `frame` (no Python needed to play it).
 
         tanh is outside Blender's simple-expression set, so tanh(x) = 2 / (1 + exp(-2x)) − 1;
         constants are written with full precision so the driver matches `coefficients`.
@@ -69,7 +69,7 @@ class Drive:
             phase = self.phases[self.phase_group[mode]] - w * start_frame
             terms.append(f"{a!r}*sin({w!r}*frame+{phase!r})")
         x = "+".join(terms) if terms else "0.0"
-        return f"{self.a_max!r}*(2/(1+exp(-2*({x})))-1)"
+        return f"{float(self.a_max * scale)!r}*(2/(1+exp(-2*({x})))-1)"
 
 
 def phase_groups(modes) -> tuple[np.ndarray, list[str]]:

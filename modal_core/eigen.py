@@ -23,6 +23,11 @@ def softest_modes(A: sp.spmatrix, M: sp.spmatrix, k: int, scale: float):
     k = min(k, n - 2)
     v0 = np.linspace(1.0, 2.0, n)
     values, vectors = eigsh(A.tocsc(), k=k, M=M.tocsc(), sigma=-SHIFT_FRACTION * scale, which="LM", v0=v0)
+    return _canonical(values, vectors)
+
+
+def _canonical(values: np.ndarray, vectors: np.ndarray):
+    """Ascending, tiny components zeroed, each vector's largest component positive."""
     order = np.argsort(values)
     values, vectors = values[order], vectors[:, order]
     # Pinned (localized) modes decay to subnormal floats far from their part; those make every

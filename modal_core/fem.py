@@ -57,6 +57,15 @@ def stiffness_matrix(vertices: np.ndarray, triangles: np.ndarray, E: float = YOU
     return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n, n))
 
 
+def scalar_laplacian(vertices: np.ndarray, triangles: np.ndarray) -> sp.csr_matrix:
+    """L = Σ_e area_e · ∇λ_iᵀ∇λ_j: the P1 stiffness of a scalar field (heat diffusion, smoothing)."""
+    grads, area = shape_function_gradients(vertices, triangles)
+    Le = area[:, None, None] * np.einsum("tid,tjd->tij", grads, grads)
+    rows = np.repeat(triangles, 3, axis=1).ravel()
+    cols = np.tile(triangles, (1, 3)).ravel()
+    return sp.csr_matrix((Le.ravel(), (rows, cols)), shape=(len(vertices),) * 2)
+
+
 def lumped_vertex_mass(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Each vertex gets a third of every adjacent triangle's area, scaled to unit total mass.
 

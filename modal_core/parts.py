@@ -14,15 +14,19 @@ from functools import lru_cache
 from importlib import resources
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
 from .errors import ModalCoreError
+from .fem import lumped_vertex_mass, scalar_laplacian, shape_function_gradients
 from .medial_axis import MedialAxis, medial_axis
 from .mesh import Mesh
 
 MIN_AUTO_PARTS, MAX_AUTO_PARTS = 2, 4
 AUTOMATIC_JOINT_BAND = 0.15
+DIFFUSION_STEPS = 4  # implicit heat steps that blur the part indicators (near-Gaussian profile)
 MIN_PART_VERTICES = 6  # a part needs room for its two eigenmodes
 # One colour per part, in part order, wherever parts are shown (gallery sheets, Blender's overlay).
 PART_COLOURS = ["#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#42d4f4", "#f032e6", "#9a6324"]
@@ -49,7 +53,8 @@ class Partition:
     axis_labels: np.ndarray  # (A,) part of every axis node
     seeds: np.ndarray  # (P, 2) snapped seed positions on the canvas
     vertex_labels: np.ndarray  # (N,) part of every mesh vertex
-    weights: np.ndarray  # (P, N) w_r on mesh vertices: 1 inside, 0 outside, smooth across a joint band
+    weights: np.ndarray  # (P, N) the paper's w_r on mesh vertices: 1 inside, 0 outside, ramped across a joint band
+    blend: np.ndarray  # (P, N) a smooth partition of unity: how much of each part's rigid motion a vertex follows
     automatic: bool
 
     @property
@@ -121,8 +126,9 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def joint_weights(vertices: np.ndarray, labels: np.ndarray, bands: list[float], glyph_height: float) -> np.ndarray:
-    """w_r per part: the hard indicator, or a smoothstep of the signed distance to the part's edge."""
+def pinning_weights(vertices: np.ndarray, labels: np.ndarray, bands: list[float], glyph_height: float) -> np.ndarray:
+    """The paper's w_r per part, for pinning its eigenproblem: the hard indicator, or a smoothstep
+    of the signed distance to the part's edge across its joint band."""
     weights = np.zeros((len(bands), len(vertices)))
     for r, band in enumerate(bands):
         inside = labels == r
@@ -135,6 +141,35 @@ def joint_weights(vertices: np.ndarray, labels: np.ndarray, bands: list[float], 
         signed[inside], signed[~inside] = d_in, -d_out
         weights[r] = _smoothstep(0.5 + signed / (band * glyph_height))
     return weights
+
+
+def blend_weights(mesh: Mesh, labels: np.ndarray, bands: list[float], glyph_height: float) -> np.ndarray:
+    """Per part, how much of its rigid motion each vertex follows: the parts' indicators diffused
+    over the mesh, a smooth partition of unity.
+
+    Heat diffusion (implicit steps of M + τL, L the scalar P1 Laplacian) blurs each hard indicator
+    along the glyph, never across a gap, and keeps Σ_r w_r = 1 exactly (constants do not
+    diffuse), so the parts' rigid modes together move the letter rigidly, with no shear where
+    they meet (the paper's w_r ramp from 0.19 to 0.81 across one element there, a shear every
+    rigid mode showed as a notch). The transition rises from 10 % to 90 % over the mean of the parts' joint bands (a
+    fraction of the glyph's height).
+    """
+    hard = (labels[None, :] == np.arange(len(bands))[:, None]).astype(float)
+    if len(bands) == 1:
+        return hard
+    # a Gaussian step rises from 10 % to 90 % over 2.563 σ; n implicit steps of τ approximate
+    # the heat kernel of time nτ, σ² = 2nτ
+    sigma = np.mean(bands) * glyph_height / 2.563
+    tau = sigma ** 2 / (2 * DIFFUSION_STEPS)
+    area = shape_function_gradients(mesh.vertices, mesh.triangles)[1].sum()
+    mass = sp.diags(area * lumped_vertex_mass(mesh.vertices, mesh.triangles))  # px², as L is per px⁰
+    step = splu((mass + tau * scalar_laplacian(mesh.vertices, mesh.triangles)).tocsc())
+    weights = hard.T
+    for _ in range(DIFFUSION_STEPS):
+        weights = step.solve(np.ascontiguousarray(mass @ weights))
+    # the P1 Laplacian of an obtuse mesh dips a hair below 0 in places: clip, and stay a partition
+    weights = np.clip(weights.T, 0.0, None)
+    return weights / weights.sum(axis=0, keepdims=True)
 
 
 def partition(region, mesh: Mesh, letter: str | None) -> Partition:
@@ -163,6 +198,6 @@ def partition(region, mesh: Mesh, letter: str | None) -> Partition:
                 break
         names = [f"part{i + 1}" for i in range(len(seed_nodes))]
         bands = [AUTOMATIC_JOINT_BAND] * len(seed_nodes)
-    weights = joint_weights(mesh.vertices, vertex_labels, bands, height)
-    return Partition(names, axis, axis_labels, axis.nodes[seed_nodes], vertex_labels, weights,
-                     automatic=not specs)
+    return Partition(names, axis, axis_labels, axis.nodes[seed_nodes], vertex_labels,
+                     pinning_weights(mesh.vertices, vertex_labels, bands, height),
+                     blend_weights(mesh, vertex_labels, bands, height), automatic=not specs)

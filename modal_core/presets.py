@@ -19,6 +19,7 @@ PRESETS = {
     "gait": "A random but repeatable stride: every mode, harmonics falling off (seeded)",
 }
 GAIT_SCALE = {"rigid": 0.06, "whole": 0.1, "local": 0.08}  # peak share per layer at k = 1
+MAX_STRENGTH = 4.0  # the largest preset peak (0.2 of a_max) stays below a_max at this strength
 
 
 def amplitude_for_peak(peak: float, a_max: float, harmonics: int) -> float:
@@ -28,8 +29,10 @@ def amplitude_for_peak(peak: float, a_max: float, harmonics: int) -> float:
     return a_max * np.sqrt(harmonics) * float(np.arctanh(peak))
 
 
-def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonics: int = HARMONICS) -> Drive:
-    """The drive for preset `name` on these modes (ModeInfo-like: .part, .kind, .layer)."""
+def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonics: int = HARMONICS,
+                 strength: float = 1.0) -> Drive:
+    """The drive for preset `name` on these modes (ModeInfo-like: .part, .kind, .layer); `strength`
+    scales every peak (1 is the preset as designed)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     if harmonics < 3:
@@ -42,7 +45,7 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
     def peak(kind_or_layer, k, share):
         for m, mode in enumerate(modes):
             if kind_or_layer in (mode.kind, mode.layer):
-                amplitudes[m, k - 1] = amplitude_for_peak(share, a_max, harmonics)
+                amplitudes[m, k - 1] = amplitude_for_peak(strength * share, a_max, harmonics)
 
     def part_phases(of_part):
         for g, name_ in enumerate(groups):
@@ -72,7 +75,7 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
     else:  # gait
         rng = np.random.default_rng(seed)
         k = np.arange(1, harmonics + 1)
-        share = np.array([GAIT_SCALE[m.layer] for m in modes])[:, None] / k[None, :] ** 2
+        share = strength * np.array([GAIT_SCALE[m.layer] for m in modes])[:, None] / k[None, :] ** 2
         amplitudes = rng.normal(0.0, 1.0, amplitudes.shape) * a_max * np.sqrt(harmonics) * share
         phases = rng.uniform(-np.pi, np.pi, len(groups))
     return Drive(amplitudes, phases, group, a_max=a_max)

@@ -15,7 +15,7 @@ from .basis import ModalBasis, ModeInfo
 from .outline import CanvasTransform
 from .parts import PART_COLOURS
 
-RECORD_VERSION = 1
+RECORD_VERSION = 2  # 2: the solved modes, per-mode key units and the optimizer's amplitude map
 
 
 @dataclass
@@ -25,17 +25,20 @@ class StoredBasis:
     vertices: np.ndarray  # (N, 2) canvas px
     triangles: np.ndarray  # (T, 3)
     fields: np.ndarray  # (2N, n_modes) canvas px per unit α
-    weights: np.ndarray  # (P, N) part weights w_r
+    weights: np.ndarray  # (P, N) part blend weights (a partition of unity), for colours
     part_names: list[str]
     modes: list[ModeInfo]
     point_parts: np.ndarray  # (K,) part index of every curve control point, in spline order
+    key_units: np.ndarray  # (n_modes,) px of α that each mode's shape key holds (its slider at 1)
+    amplitude_map: np.ndarray  # (n_modes, n_modes) the optimizer's orthogonal coordinates (ModalBasis)
 
     @classmethod
-    def from_basis(cls, basis: ModalBasis, points: np.ndarray) -> "StoredBasis":
+    def from_basis(cls, basis: ModalBasis, points: np.ndarray, key_units: np.ndarray) -> "StoredBasis":
         """`points`: the curve's control points (source units), labelled with their part."""
         labels = basis.partition.label_points(basis.transform.to_canvas(np.asarray(points, float)))
         return cls(basis.letter or "", basis.transform, basis.mesh.vertices, basis.mesh.triangles, basis.fields,
-                   basis.partition.weights, list(basis.partition.names), list(basis.modes), labels)
+                   basis.partition.blend, list(basis.partition.names), list(basis.modes), labels,
+                   np.asarray(key_units, float), basis.amplitude_map())
 
     def to_record(self) -> dict:
         t = self.transform
@@ -55,6 +58,8 @@ class StoredBasis:
             "mode_layers": [m.layer for m in self.modes],
             "eigenvalues": np.array([m.eigenvalue for m in self.modes], float),
             "retained": np.array([m.retained for m in self.modes], float),
+            "key_units": np.ascontiguousarray(self.key_units, float),
+            "amplitude_map": np.ascontiguousarray(self.amplitude_map, float).ravel(),
         }
 
     @classmethod
@@ -71,7 +76,13 @@ class StoredBasis:
                    np.asarray(record["triangles"], np.int64).reshape(-1, 3),
                    np.asarray(record["fields"], float).reshape(2 * len(vertices), len(modes)),
                    np.asarray(record["weights"], float).reshape(-1, len(vertices)),
-                   [str(n) for n in record["part_names"]], modes, np.asarray(record["point_parts"], np.int64))
+                   [str(n) for n in record["part_names"]], modes, np.asarray(record["point_parts"], np.int64),
+                   np.asarray(record["key_units"], float),
+                   np.asarray(record["amplitude_map"], float).reshape(len(modes), len(modes)))
+
+    def sliders_to_alpha(self, values) -> np.ndarray:
+        """α (px) of every mode from its shape key's slider value."""
+        return self.key_units * np.asarray(values, float)
 
     def mesh_displaced(self, alpha: np.ndarray) -> np.ndarray:
         """The mesh vertices (N, 2) in source units with the modes at α (canvas px)."""

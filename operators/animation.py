@@ -1,6 +1,6 @@
 """The drive on a modal curve's shape keys: sine drivers, baked keyframes, and which is in force.
 
-A shape key's value is α / KEY_UNIT (`modal_core.timeline`). Drivers are simple expressions of
+A shape key's value is α / its mode's key unit (`modal_core.timeline`, units kept in the stored basis). Drivers are simple expressions of
 `frame`, so playback needs no Python and no "Auto Run". Baking samples the same drive at every
 frame of one loop plus its closing frame and adds a Cycles modifier, so the Graph Editor shows
 the real curves and the loop repeats for ever.
@@ -30,6 +30,11 @@ def set_drive(letter, amplitudes, phases: dict) -> None:
     for part in letter.parts:
         part.phase = phases[part.name]
     letter.whole_phase = phases.get("whole", 0.0)
+
+
+def key_units(letter) -> np.ndarray:
+    """Px of α per slider unit of every mode, as Compute Modes stored them."""
+    return np.asarray(letter["basis"]["key_units"], float)
 
 
 def _key_blocks(obj):
@@ -76,7 +81,8 @@ def write_drivers(obj) -> None:
     """One driver per mode's shape key: its slider value as a simple expression of `frame`."""
     letter = obj.modal_letter
     _, blocks = _key_blocks(obj)
-    for kb, expression in zip(blocks, slider_expressions(drive_of(letter), letter.start_frame, letter.loop_frames)):
+    expressions = slider_expressions(drive_of(letter), letter.start_frame, letter.loop_frames, key_units(letter))
+    for kb, expression in zip(blocks, expressions):
         driver = kb.driver_add("value").driver
         driver.type = 'SCRIPTED'
         driver.expression = expression
@@ -97,7 +103,7 @@ def bake(obj) -> None:
     """Replace the drivers by keyframes on every frame of one loop, repeated by a Cycles modifier."""
     letter = obj.modal_letter
     frames = loop_frames_closed(letter.start_frame, letter.loop_frames)
-    values = slider_values(drive_of(letter), frames, letter.start_frame, letter.loop_frames)
+    values = slider_values(drive_of(letter), frames, letter.start_frame, letter.loop_frames, key_units(letter))
     stop(obj)
     key, paths = _value_paths(obj)
     anim = key.animation_data or key.animation_data_create()

@@ -1,9 +1,9 @@
 """Play the modes: presets, Apply/Remove Drive (sine drivers), Bake/Unbake (keyframes)."""
 import bpy
-from bpy.props import EnumProperty, IntProperty
+from bpy.props import EnumProperty, FloatProperty, IntProperty
 
 from ..modal_core.drive import phase_groups
-from ..modal_core.presets import PRESETS, preset_drive
+from ..modal_core.presets import MAX_STRENGTH, PRESETS, preset_drive
 from . import animation
 from .modes import ModalCurveOperator, modal_object
 
@@ -15,10 +15,12 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
 
     preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()])
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=MAX_STRENGTH,
+                            description="How far the preset moves: 1 as designed")
 
     def invoke(self, context, event):
         letter = modal_object(context).modal_letter
-        self.preset, self.seed = letter.preset, letter.seed
+        self.preset, self.seed, self.strength = letter.preset, letter.seed, letter.strength
         return self.execute(context)
 
     def execute(self, context):
@@ -26,9 +28,9 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
         letter = obj.modal_letter
         # Drivers off first, so filling the settings does not rewrite them at every field.
         animation.stop(obj)
-        drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed)
+        drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed, strength=self.strength)
         animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
-        letter.preset, letter.seed = self.preset, self.seed
+        letter.preset, letter.seed, letter.strength = self.preset, self.seed, self.strength
         animation.write_drivers(obj)
         self.report({'INFO'}, f"{self.preset.title()}: {PRESETS[self.preset]}")
         return {'FINISHED'}

@@ -8,11 +8,10 @@ outline is the one Blender itself draws (`to_curve`), so every font works, the b
 import bpy
 import numpy as np
 
-from ..modal_core.basis import ModalBasis
-from ..modal_core.curve_modes import bezier_displacements
+from ..modal_core.curve_modes import ModalCurve
 from ..modal_core.outline import Outline
 from ..modal_core.stored import StoredBasis
-from ..modal_core.timeline import KEY_UNIT, SLIDER_LIMIT
+from ..modal_core.timeline import slider_ranges
 
 # A Unicode noncharacter: no font maps it, so Blender draws what the font draws for a missing glyph.
 NONCHARACTER = "\uffff"
@@ -122,16 +121,15 @@ def _new_object(text, name: str, curve):
     return obj
 
 
-def _add_mode_keys(obj, letter: str, basis: ModalBasis, outline: Outline, rest: np.ndarray) -> None:
-    """Basis key, then one key per mode: the points and handles moved by the mode at α = KEY_UNIT."""
-    per_contour = bezier_displacements(basis, outline)
+def _add_mode_keys(obj, letter: str, curve: ModalCurve, rest: np.ndarray) -> None:
+    """Basis key, then one key per mode: the points and handles moved by the mode at α = its key unit."""
     # co of every spline, then handle_left, then handle_right: the order of `rest`.
-    moved = KEY_UNIT * np.concatenate([np.concatenate([c[i] for c in per_contour]) for i in range(3)])
+    moved = np.concatenate([np.concatenate([c[i] for c in curve.displacements]) for i in range(3)]) * curve.key_units
     n = len(rest) // 3
     obj.shape_key_add(name=BASIS_KEY, from_mix=False)
-    for m, mode in enumerate(basis.modes):
+    for m, (mode, limit) in enumerate(zip(curve.basis.modes, slider_ranges(curve.key_units))):
         kb = obj.shape_key_add(name=f"{letter}.{mode.name}", from_mix=False)
-        kb.slider_min, kb.slider_max = -SLIDER_LIMIT, SLIDER_LIMIT
+        kb.slider_min, kb.slider_max = -limit, limit
         shifted = rest.copy()
         shifted[:, :2] += moved[:, :, m]
         for i, attr in enumerate(BEZIER_ATTRIBUTES):
@@ -159,7 +157,7 @@ def remove_modal_object(obj) -> None:
         bpy.data.actions.remove(action)
 
 
-def make_modal_letter(context, text, letter: str, basis: ModalBasis, outline: Outline, overrides: dict):
+def make_modal_letter(context, text, letter: str, curve: ModalCurve, overrides: dict):
     """The curve object with the modes as shape keys, its drive settings and stored basis.
 
     `overrides`: curve settings that differ from the text's. Replaces the object an earlier run
@@ -169,10 +167,11 @@ def make_modal_letter(context, text, letter: str, basis: ModalBasis, outline: Ou
     name = earlier[0].name if earlier else f"{text.name} Modes"
     for obj in earlier:
         remove_modal_object(obj)
-    curve = _new_curve(text, name, outline, overrides)
-    obj = _new_object(text, name, curve)
-    rest = control_points(curve)
-    _add_mode_keys(obj, letter, basis, outline, rest)
+    basis = curve.basis
+    data = _new_curve(text, name, curve.outline, overrides)
+    obj = _new_object(text, name, data)
+    rest = control_points(data)
+    _add_mode_keys(obj, letter, curve, rest)
 
     settings = obj.modal_letter
     settings.source, settings.letter = text, letter
@@ -183,5 +182,5 @@ def make_modal_letter(context, text, letter: str, basis: ModalBasis, outline: Ou
         item = settings.modes.add()
         item.name, item.part, item.kind, item.layer = mode.name, mode.part, mode.kind, mode.layer
         item.key = f"{letter}.{mode.name}"
-    settings["basis"] = StoredBasis.from_basis(basis, rest[:len(rest) // 3, :2]).to_record()
+    settings["basis"] = StoredBasis.from_basis(basis, rest[:len(rest) // 3, :2], curve.key_units).to_record()
     return obj

@@ -4,9 +4,9 @@ import warnings
 
 import bpy
 
-from ..modal_core.basis import compute_basis
+from ..modal_core.curve_modes import modal_curve
 from ..modal_core.errors import ModalCoreError
-from ..modal_core.subdivide import ELEMENT_FRACTION, element_size, resolution_after, subdivide_to_length
+from ..modal_core.subdivide import resolution_after
 from . import animation
 from .letter import LetterError, make_modal_letter, text_outline, the_letter
 
@@ -89,12 +89,10 @@ class MKT_OT_compute_modes(bpy.types.Operator):
             outline = text_outline(text, letter, context.evaluated_depsgraph_get())
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                basis = compute_basis(outline, letter)
-            # Every segment at most half a mesh element long, so the modes bend it; fewer samples per
-            # (shorter) segment keep the drawing as fine as the text's and a frame change cheap.
-            max_length = ELEMENT_FRACTION * element_size(basis.mesh) / basis.transform.scale
-            fine = subdivide_to_length(outline, max_length)
-            resolutions = {setting: resolution_after(outline, fine, getattr(text.data, setting))
+                curve = modal_curve(outline, letter, text.data.resolution_u)
+            # Fewer samples per (shorter, subdivided) segment keep the drawing as fine as the text's
+            # and a frame change cheap.
+            resolutions = {setting: resolution_after(outline, curve.outline, getattr(text.data, setting))
                            for setting in ("resolution_u", "render_resolution_u") if getattr(text.data, setting)}
         except (LetterError, ModalCoreError) as exc:
             self.report({'ERROR'}, str(exc))
@@ -102,7 +100,8 @@ class MKT_OT_compute_modes(bpy.types.Operator):
         for warning in caught:
             self.report({'WARNING'}, str(warning.message))
 
-        obj = make_modal_letter(context, text, letter, basis, fine, resolutions)
+        obj = make_modal_letter(context, text, letter, curve, resolutions)
+        basis = curve.basis
         # The letter now moves as the curve; the text stays as it was, out of sight, to recompute from.
         text.hide_set(True)
         text.hide_render = True

@@ -2,8 +2,10 @@
 
 The job is the curve itself: its Basis key's points in the protocol's order (per Bézier segment the
 on-curve point, its right handle, the next point's left handle) and, per mode, the displacement its
-shape key holds, divided by KEY_UNIT, all in canvas px through the stored basis's transform. So the
-backend's frames, base + Σ α_m Φ_m, are exactly what the shape keys play at the same α.
+shape key holds, divided by the mode's key unit, all in canvas px through the stored basis's
+transform. So the backend's frames, base + Σ α_m Φ_m, are exactly what the shape keys play at the
+same α. The job also carries the basis's amplitude map, so the optimizer learns in the paper's
+orthogonalized coordinates while the drive it returns is over these (solved) modes.
 
 The sculpted base goes on a shape key of its own (`K.sculpted`, value 1, relative to Basis) rather
 than into Basis: the mode keys hold absolute positions (Basis + Φ), so a new Basis would mean
@@ -21,7 +23,6 @@ import numpy as np
 from ..modal_core.drive import HARMONICS, Drive
 from ..modal_core.outline import CanvasTransform
 from ..modal_core.stored import StoredBasis
-from ..modal_core.timeline import KEY_UNIT
 from ..sds_backend import protocol
 from . import animation
 from .letter import BEZIER_ATTRIBUTES
@@ -116,9 +117,10 @@ def job_for(obj, caption: str, settings: dict) -> dict:
             contours=[rest[a:b].tolist() for a, b in zip(bounds[:-1], bounds[1:])],
             transform=stored.transform.to_dict(),
             modes=[{"name": m.name, "part": m.part, "layer": m.layer} for m in letter.modes],
-            displacements=[((m - rest) / KEY_UNIT).tolist() for m in moved],
+            displacements=[((m - rest) / unit).tolist() for m, unit in zip(moved, stored.key_units)],
             point_parts=stored.point_parts[points].tolist(),
-            part_names=list(stored.part_names), settings=settings)
+            part_names=list(stored.part_names), settings=settings,
+            amplitude_map=stored.amplitude_map.tolist())
     except protocol.ProtocolError as exc:
         raise PromptError(str(exc)) from exc
 

@@ -11,8 +11,8 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
                        IntProperty, PointerProperty, StringProperty)
 
 from ..modal_core.drive import A_MAX, HARMONICS
-from ..modal_core.presets import PRESETS
-from ..modal_core.timeline import KEY_UNIT, SLIDER_LIMIT
+from ..modal_core.presets import MAX_STRENGTH, PRESETS
+from ..modal_core.timeline import A_MAX_LIMIT
 from . import animation, tasks
 
 
@@ -71,12 +71,14 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
                              description="Frame at which the loop starts")
     speed: IntProperty(name="Speed", default=1, min=1, soft_max=8, update=_drive_changed,
                        description="Cycles of the lowest harmonic per loop (whole numbers keep the loop seamless)")
-    a_max: FloatProperty(name="a max", default=A_MAX, min=0.5, max=KEY_UNIT * SLIDER_LIMIT, update=_drive_changed,
+    a_max: FloatProperty(name="a max", default=A_MAX, min=0.5, max=A_MAX_LIMIT, update=_drive_changed,
                          description="Largest modal coordinate the drive reaches, in px on the 320 px canvas "
                                      "(the drive saturates smoothly towards it)")
     preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()],
                          description="A motion that needs no model")
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
+                            description="How far the preset moves: 1 as designed, 0 still, 2 twice as far")
     show_parts: BoolProperty(name="Show Parts", update=_redraw_viewports,
                              description="Colour the letter's parts in the viewport")
     prompt: PointerProperty(type=MKT_PromptProperties)

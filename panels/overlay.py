@@ -10,7 +10,6 @@ import numpy as np
 from gpu_extras.batch import batch_for_shader
 
 from ..modal_core.stored import StoredBasis
-from ..modal_core.timeline import KEY_UNIT
 
 OPACITY = 0.55
 _handle = None
@@ -24,7 +23,7 @@ def parts_geometry(obj):
         return None
     stored, colours, triangles = _static_geometry(obj)
     blocks = obj.data.shape_keys.key_blocks
-    xy = stored.mesh_displaced(KEY_UNIT * np.array([blocks[mode.key].value for mode in letter.modes]))
+    xy = stored.mesh_displaced(stored.sliders_to_alpha([blocks[mode.key].value for mode in letter.modes]))
     local = np.column_stack([xy, np.zeros(len(xy)), np.ones(len(xy))])
     world = (local @ np.array(obj.matrix_world).T)[:, :3]
     return world.astype(np.float32), colours, triangles

@@ -83,6 +83,7 @@ class MKT_PT_drive(_ModalSubpanel, bpy.types.Panel):
         if letter.preset == 'gait':
             row.prop(letter, "seed")
         row.operator("mkt.apply_preset", text="", icon='PLAY')
+        layout.prop(letter, "strength", slider=True)
 
         col = layout.column(align=True)
         col.prop(letter, "loop_frames")

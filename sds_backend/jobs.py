@@ -25,6 +25,7 @@ def job_from_basis(basis, caption: str, settings: dict | None = None) -> dict:
         point_parts=basis.partition.label_points(points).tolist(),
         part_names=list(basis.partition.names),
         settings=settings,
+        amplitude_map=basis.amplitude_map().tolist(),
     )
 
 

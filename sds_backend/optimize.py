@@ -40,8 +40,13 @@ class ModalOptimization:
         self.times = torch.arange(s["frames"], dtype=torch.float32) / s["frames"]
         n_modes = len(self.basis)
 
+        # The optimizer's amplitudes are coordinates β in the basis the job's map names (the paper's
+        # orthogonalized one); the modes play R⁻¹β, so a step along one coordinate never re-does
+        # what an earlier mode already does.
+        self.amplitude_map = torch.tensor(job["basis"].get("amplitude_map", np.eye(n_modes).tolist()),
+                                          dtype=torch.float32)
         g = self.generator
-        self.amplitudes = (torch.randn(n_modes, s["harmonics"], generator=g) * INITIAL_AMPLITUDE_STD).requires_grad_()
+        self.coordinates = (torch.randn(n_modes, s["harmonics"], generator=g) * INITIAL_AMPLITUDE_STD).requires_grad_()
         self.phases = (torch.rand(len(self.phase_names), generator=g) * 2 * math.pi).requires_grad_()
         self.free_table = None
         if s["free_drive"]:  # ablation: one free coefficient per frame and mode
@@ -50,7 +55,7 @@ class ModalOptimization:
         self.shape = ShapeNetwork(float(s["canvas"]))
         lr = s["learning_rates"]
         motion = [{"params": [self.free_table], "name": "amplitude"}] if self.free_table is not None else \
-            [{"params": [self.amplitudes], "name": "amplitude"}, {"params": [self.phases], "name": "phase"}]
+            [{"params": [self.coordinates], "name": "amplitude"}, {"params": [self.phases], "name": "phase"}]
         self.motion_optimizer = torch.optim.Adam(motion, lr=lr["amplitude"])
         self.shape_optimizer = torch.optim.Adam(self.shape.parameters(), lr=lr["shape"])
         self.step = 0
@@ -69,6 +74,15 @@ class ModalOptimization:
     @property
     def shape_active(self) -> bool:
         return not self.settings["frozen_shape"] and self.step >= self.settings["motion_only_steps"]
+
+    @property
+    def amplitudes(self) -> torch.Tensor:
+        """The modes' own amplitudes (n_modes, H), R⁻¹β."""
+        return torch.linalg.solve_triangular(self.amplitude_map, self.coordinates, upper=True)
+
+    def set_amplitudes(self, amplitudes) -> None:
+        with torch.no_grad():
+            self.coordinates.copy_(self.amplitude_map @ torch.as_tensor(amplitudes, dtype=torch.float32))
 
     def coefficients(self) -> torch.Tensor:
         if self.free_table is not None:
@@ -130,7 +144,7 @@ class ModalOptimization:
 
     # -- checkpoints and results -------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"protocol": PROTOCOL_VERSION, "step": self.step, "amplitudes": self.amplitudes.detach().clone(),
+        return {"protocol": PROTOCOL_VERSION, "step": self.step, "coordinates": self.coordinates.detach().clone(),
                 "phases": self.phases.detach().clone(),
                 "free_table": None if self.free_table is None else self.free_table.detach().clone(),
                 "shape": self.shape.state_dict(), "motion_optimizer": self.motion_optimizer.state_dict(),
@@ -138,7 +152,7 @@ class ModalOptimization:
 
     def load_state_dict(self, state: dict) -> None:
         with torch.no_grad():
-            self.amplitudes.copy_(state["amplitudes"])
+            self.coordinates.copy_(state["coordinates"])
             self.phases.copy_(state["phases"])
             if self.free_table is not None:
                 self.free_table.copy_(state["free_table"])

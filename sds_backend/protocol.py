@@ -119,15 +119,20 @@ def _check_settings(s: dict) -> None:
 
 # -- jobs -------------------------------------------------------------------------------------
 def new_job(*, caption: str, letter: str, contours, transform: dict, modes: list[dict],
-            displacements, point_parts: list[int], part_names: list[str], settings: dict | None = None) -> dict:
-    """Assemble and check a job. `displacements[m][q]` is mode m's [dx, dy] at control point q."""
+            displacements, point_parts: list[int], part_names: list[str], settings: dict | None = None,
+            amplitude_map=None) -> dict:
+    """Assemble and check a job. `displacements[m][q]` is mode m's [dx, dy] at control point q.
+    `amplitude_map` (optional, n_modes × n_modes, upper triangular): the optimizer learns amplitudes
+    β in the coordinates it maps from, and plays R⁻¹β on these modes (`ModalBasis.amplitude_map`:
+    the paper's orthogonalized basis); without it, the modes' own amplitudes."""
     job = {
         "protocol": PROTOCOL_VERSION,
         "caption": caption,
         "letter": letter,
         "outline": {"contours": contours, "fill_rule": "nonzero"},
         "transform": transform,
-        "basis": {"modes": modes, "displacements": displacements},
+        "basis": {"modes": modes, "displacements": displacements,
+                  **({"amplitude_map": amplitude_map} if amplitude_map is not None else {})},
         "parts": {"names": part_names, "point_parts": point_parts},
         "settings": merge_settings(settings),
     }
@@ -178,6 +183,7 @@ def validate_job(job: dict) -> None:
     for m, field in zip(modes, displacements):
         if _finite_points(field, f"mode {m.get('name')!r}") != n_points:
             raise ProtocolError(f"mode {m.get('name')!r} has {len(field)} displacements for {n_points} control points")
+    _check_amplitude_map(job["basis"].get("amplitude_map"), len(modes))
     names = job["parts"]["names"]
     labels = job["parts"]["point_parts"]
     if len(labels) != n_points or any(not (0 <= label < len(names)) for label in labels):
@@ -186,6 +192,20 @@ def validate_job(job: dict) -> None:
         if m.get("part") not in (*names, "whole"):
             raise ProtocolError(f"mode {m.get('name')!r} belongs to unknown part {m.get('part')!r}")
     _check_settings(job["settings"])
+
+
+def _check_amplitude_map(matrix, n_modes: int) -> None:
+    if matrix is None:
+        return
+    if not (isinstance(matrix, list) and len(matrix) == n_modes and all(
+            isinstance(row, list) and len(row) == n_modes and
+            all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in row)
+            for row in matrix)):
+        raise ProtocolError(f"basis.amplitude_map must be {n_modes} rows of {n_modes} finite numbers")
+    if any(matrix[i][j] != 0 for i in range(n_modes) for j in range(i)) or \
+            any(abs(matrix[i][i]) < 1e-9 for i in range(n_modes)):
+        raise ProtocolError("basis.amplitude_map must be upper triangular with a non-zero diagonal "
+                            "(ModalBasis.amplitude_map); recompute the modes")
 
 
 def write_json_atomic(path: Path, data) -> None:

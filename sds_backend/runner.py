@@ -75,8 +75,8 @@ def target_frames(job: dict) -> torch.Tensor:
     """Frames rendered from the job's known drive on the source outline (the target prior)."""
     target = job["settings"]["prior"]["target"]
     probe = ModalOptimization(job, prior=None)
+    probe.set_amplitudes(target["amplitudes"])
     with torch.no_grad():
-        probe.amplitudes.copy_(torch.tensor(target["amplitudes"]))
         probe.phases.copy_(torch.tensor(target["phases"]))
         _, frames = probe.current_frames()
         return composite(probe.coverage(frames))

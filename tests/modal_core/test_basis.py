@@ -49,7 +49,7 @@ def test_localized_modes_keep_most_energy_inside_their_part(bank_bases):
             if mode.layer != "local":
                 continue
             inside = np.repeat(p.weights[p.names.index(mode.part)] > 0.5, 2)
-            energy = dof_mass * basis.solved_fields[:, j] ** 2
+            energy = dof_mass * basis.fields[:, j] ** 2
             shares.append(energy[inside].sum() / energy.sum())
     assert np.median(shares) > 0.9
     assert np.min(shares) > 0.5
@@ -79,13 +79,33 @@ def test_identical_output_on_repeated_runs():
 def test_rigid_mode_of_a_part_moves_that_part_rigidly(k_basis):
     p = k_basis.partition
     j = k_basis.mode_names.index("upper_arm.move_x")
-    field = k_basis.solved_fields[:, j].reshape(-1, 2)
-    core = p.weights[p.names.index("upper_arm")] == 1.0
+    field = k_basis.fields[:, j].reshape(-1, 2)
+    core = p.blend[p.names.index("upper_arm")] > 1 - 1e-4
     assert core.sum() > 10
-    np.testing.assert_allclose(field[core], np.broadcast_to(field[core][0], field[core].shape))
+    np.testing.assert_allclose(field[core], np.broadcast_to(field[core][0], field[core].shape), rtol=1e-3)
     assert np.abs(field[core, 1]).max() == 0.0
-    far = p.weights[p.names.index("upper_arm")] == 0.0
-    assert np.abs(field[far]).max() == 0.0
+    far = p.blend[p.names.index("upper_arm")] < 1e-6
+    assert np.abs(field[far]).max() < 1e-5 * np.abs(field).max()
+
+
+def test_part_weights_are_a_smooth_partition_of_unity(bank_bases):
+    for key, basis in bank_bases.items():
+        w, mesh = basis.partition.blend, basis.mesh
+        np.testing.assert_allclose(w.sum(axis=0), 1.0, atol=1e-9, err_msg=str(key))
+        # no jump across an element where two parts meet (the paper's ramp: 0.19 → 0.81 in one)
+        edges = np.vstack([mesh.triangles[:, [0, 1]], mesh.triangles[:, [1, 2]], mesh.triangles[:, [2, 0]]])
+        assert np.abs(w[:, edges[:, 0]] - w[:, edges[:, 1]]).max() < 0.6, key
+
+
+def test_a_parts_rotation_alone_is_a_hinge_about_its_joint(k_basis):
+    """The rotation about the joint band's centre barely moves the band: the part swings there."""
+    p = k_basis.partition
+    r = p.names.index("upper_arm")
+    field = k_basis.fields[:, k_basis.mode_names.index("upper_arm.rotate")].reshape(-1, 2)
+    w = p.blend[r]
+    band = (w > 0.3) & (w < 0.7)
+    tip = w > 1 - 1e-3
+    assert np.linalg.norm(field[band], axis=1).mean() < 0.3 * np.linalg.norm(field[tip], axis=1).mean()
 
 
 def test_interpolation_reproduces_linear_fields_inside_and_outside(k_basis):
@@ -107,12 +127,14 @@ def test_source_unit_fields_map_back_through_the_transform(k_basis):
     np.testing.assert_allclose(k_basis.transform.to_canvas(moved_source), moved_canvas, atol=1e-9)
 
 
-def test_no_orthogonalization_ablation_keeps_solved_modes():
-    outline = load_glyph(default_font(), "K")
-    basis = compute_basis(outline, "K", BasisOptions(orthogonalize=False))
-    np.testing.assert_array_equal(basis.fields, basis.solved_fields)
-    assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() > 0.5
-    np.testing.assert_allclose(np.diag(basis.gram()), 1.0)
+def test_solved_modes_are_unit_size_but_not_orthogonal_and_the_map_relates_the_two(k_basis):
+    m = np.repeat(k_basis.vertex_mass, 2)
+    gram = k_basis.fields.T @ (m[:, None] * k_basis.fields)
+    np.testing.assert_allclose(np.diag(gram), 1.0)
+    assert np.abs(gram - np.eye(k_basis.n_modes)).max() > 0.5
+    R = k_basis.amplitude_map()
+    np.testing.assert_allclose(k_basis.orthogonal_fields @ R, k_basis.fields, atol=1e-10)
+    np.testing.assert_array_equal(R, np.triu(R))
 
 
 def test_global_only_ablation_keeps_the_count_with_whole_letter_modes():

@@ -115,7 +115,7 @@ def test_moves_and_legible_needs_both_motion_and_the_letter(k_basis):
     assert still.reading.legible and not still.moves_and_legible
     group, names = phase_groups(k_basis.modes)
     rng = np.random.default_rng(0)
-    drive = Drive(rng.normal(0, 6.0, (k_basis.n_modes, 3)), rng.uniform(0, 2 * np.pi, len(names)), group)
+    drive = Drive(rng.normal(0, 5.0, (k_basis.n_modes, 3)), rng.uniform(0, 2 * np.pi, len(names)), group)
     moving = evaluate_clip(driven_clip(k_basis, drive.coefficients(TIMES)), "K", "DejaVu Sans")
     assert moving.motion.articulated >= moving.bar and moving.reading.legible and moving.moves_and_legible
     torn = evaluate_clip(driven_clip(k_basis, 8 * drive.coefficients(TIMES)), "K", "DejaVu Sans")

@@ -135,14 +135,17 @@ def test_cancel_file_stops_at_the_next_step(tiny_pipeline, tmp_path):
     assert state["step"] == 3
 
 
-def test_target_prior_recovers_a_known_drive(tmp_path):
-    """Gradients flow from pixels to amplitudes and phases: the frames converge to the target's."""
+@pytest.mark.parametrize("orthogonal,worst,mean", [(True, 0.9, 0.95), (False, 0.95, 0.97)])
+def test_target_prior_recovers_a_known_drive(tmp_path, orthogonal, worst, mean):
+    """Gradients flow from pixels to amplitudes and phases: the frames converge to the target's,
+    learning in the paper's orthogonalized coordinates or (the ablation) the modes' own."""
     amplitudes = np.zeros((16, 3))
     amplitudes[[2, 5, 8], 0] = [12.0, -10.0, 9.0]  # the three parts' rotations, in counterpoint
     target = {"amplitudes": amplitudes.tolist(), "phases": [0.5, 1.5, 2.5, 0.0]}
     job = make_job(tmp_path, "target", "K", settings={
         "steps": 120, "frozen_shape": True, "preview_every": 1000, "checkpoint_every": 1000,
         "prior": {"kind": "target", "target": target},
+        "basis_options": {"orthogonalize": orthogonal, "global_only": False, "eigenmodes_per_part": 2},
         "learning_rates": {"amplitude": 0.3, "phase": 0.03, "motion_warmup": 10}})
     assert run(tmp_path)[0] == EXIT_DONE
     result = protocol.read_result(tmp_path, job)
@@ -156,7 +159,7 @@ def test_target_prior_recovers_a_known_drive(tmp_path):
         return (torch.minimum(a, b).sum((1, 2)) / torch.maximum(a, b).sum((1, 2))).numpy()
 
     assert iou(still, want).mean() < 0.8  # the target really moves
-    assert iou(got, want).min() >= 0.95
+    assert iou(got, want).min() >= worst and iou(got, want).mean() >= mean
 
 
 @pytest.mark.parametrize("mutate,message", [

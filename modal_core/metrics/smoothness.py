@@ -1,0 +1,226 @@
+"""How smoothly a driven outline bends: creases, lumps, new inflections, sharp bends, pinches.
+
+Measured on the curve as Blender draws it (`modal_core.curve_modes.ModalCurve.drawn`): per
+contour, closed polylines of samples in canvas px (the 192 px glyph), the same samples in every
+frame, and a flag on every sample that is a corner of the rest outline (a tangent break there).
+
+- Crease E (degrees per frame): the tangent-rotation field (deformed minus rest edge directions)
+  along each run of the outline between rest corners, minus its local-linear trend over a
+  Gaussian window of CREASE_WINDOW px of arc length; E is the total variation of what is left,
+  summed over the outline. A rigid or affine motion turns tangents smoothly along the outline, so
+  it scores (about) 0; a smooth whole-letter bend a few degrees; 1 px lumps and notches, which
+  turn the tangent back and forth within a few px, tens of degrees each.
+- New inflections (per frame): sign changes of curvature, among samples bent tighter than a radius
+  of INFLECTION_RADIUS of the glyph's height, beyond those the rest outline has (per run).
+- Sharpest new bend (px): the smallest radius of curvature the motion adds anywhere,
+  1 / max(|κ| − |κ_rest|); a crease or notch makes it a few px.
+- Stroke width change: each outline sample is paired at rest with the sample straight across the
+  stroke (opposite normals, the chord inside the ink, no wider than STROKE_SPREAD times the
+  median such chord, so not across a junction); the largest |width / rest width − 1|.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import shapely
+
+from ..outline import GLYPH_HEIGHT
+
+CREASE_WINDOW = 24.0  # px of arc length: what turns back within this is a lump or a crease
+PAIR_SPACING = 2.0  # px between the samples that stroke widths are read at
+CURVATURE_SCALE = 1.5  # px: curvature is the turning over ±this much arc length
+INFLECTION_RADIUS = 0.25  # of the glyph height: gentler curvature is a straight run for inflections
+PAIR_FACING = -0.8  # cosine between two samples' normals across a stroke
+PAIR_ALONG_NORMAL = 0.9  # cosine between the chord across the stroke and the normal
+MAX_STROKE = 0.4  # of the glyph height: wider pairs span a counter, not a stroke
+STROKE_SPREAD = 1.5  # pairs wider than this many times the median pair are not across a stroke
+
+
+@dataclass(frozen=True)
+class Smoothness:
+    crease: float  # E, degrees, mean over frames
+    crease_worst: float  # E of the worst frame
+    new_inflections: float  # per frame, mean
+    sharpest_new_bend: float  # px; inf when the motion sharpens nothing
+    stroke_width_change: float  # largest |w / w_rest − 1| over pairs and frames
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class DrawnRest:
+    """The rest outline's samples and what every frame is compared with, computed once."""
+
+    contours: list[np.ndarray]  # (n_k, 2) canvas px per contour
+    corners: list[np.ndarray]  # (n_k,) bool: a tangent break of the rest outline at this sample
+    fill_rule: str = "nonzero"
+
+    def __post_init__(self):
+        self._runs = [_runs(c, k) for c, k in zip(self.contours, self.corners)]
+        self._pairs = stroke_pairs(self.contours, self.fill_rule)
+
+
+def _edge_angles(points: np.ndarray) -> np.ndarray:
+    """Direction of each closed-polyline edge i → i+1, (..., n)."""
+    e = np.roll(points, -1, axis=-2) - points
+    return np.arctan2(e[..., 1], e[..., 0])
+
+
+def _wrap(angle):
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def _local_linear(s: np.ndarray, periodic_length: float | None, sigma: float) -> np.ndarray:
+    """The local-linear smoother (m, m) over positions s: row i fits a + b·(s − s_i) with Gaussian
+    weights and keeps a, so a field linear in s passes unchanged."""
+    ds = s[None, :] - s[:, None]
+    if periodic_length is not None:
+        ds = (ds + periodic_length / 2) % periodic_length - periodic_length / 2
+    w = np.exp(-0.5 * (ds / sigma) ** 2)
+    s0, s1, s2 = w.sum(1, keepdims=True), (w * ds).sum(1, keepdims=True), (w * ds ** 2).sum(1, keepdims=True)
+    return w * (s2 - ds * s1) / np.maximum(s0 * s2 - s1 ** 2, 1e-300)
+
+
+@dataclass
+class _Run:
+    edges: np.ndarray  # edge indices i (i → i+1) of the contour, in order
+    periodic: bool  # a contour with no corner: one run all the way round
+    trend: np.ndarray  # local-linear smoother over the edges' arc length
+    rest_curvature: np.ndarray  # signed, at the run's interior samples (between consecutive edges)
+    rest_inflections: int
+
+
+def _runs(points: np.ndarray, corners: np.ndarray) -> list[_Run]:
+    n = len(points)
+    length = np.linalg.norm(np.roll(points, -1, axis=0) - points, axis=1)
+    mid = np.cumsum(length) - length / 2  # arc length at each edge's midpoint
+    sigma = CREASE_WINDOW / 3
+    starts = np.flatnonzero(corners)
+    if len(starts) == 0:
+        edges = [np.arange(n)]
+        periodic = True
+    else:
+        ends = np.r_[starts[1:], starts[0] + n]
+        edges = [np.arange(a, b) % n for a, b in zip(starts, ends)]
+        periodic = False
+    runs = []
+    for e in edges:
+        s = np.unwrap(mid[e], period=length.sum()) if not periodic else mid[e]
+        trend = _local_linear(s, length.sum() if periodic else None, sigma)
+        curvature = _curvature(points[None], e, periodic)
+        floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
+        runs.append(_Run(e, periodic, trend, curvature[0], int(_sign_changes(curvature, floor, periodic)[0])))
+    return runs
+
+
+def _curvature(frames: np.ndarray, edges: np.ndarray, periodic: bool) -> np.ndarray:
+    """Signed curvature (T, m) at the run's edge midpoints: the turning of the tangent over
+    ±CURVATURE_SCALE of the frame's own arc length, so it does not depend on the sampling."""
+    angle = _edge_angles(frames)[:, edges]
+    length = np.linalg.norm(np.roll(frames, -1, axis=-2) - frames, axis=-1)[:, edges]
+    h = CURVATURE_SCALE
+    out = np.zeros(angle.shape)
+    for t in range(len(frames)):
+        theta = np.unwrap(angle[t])
+        mid = np.cumsum(length[t]) - length[t] / 2
+        if periodic:  # one more lap on each side, the angle advancing by the lap's total turning
+            total = np.sum(_wrap(np.diff(np.r_[angle[t], angle[t][0]])))
+            lap = mid[-1] + length[t][-1] / 2
+            theta, mid = np.r_[theta - total, theta, theta + total], np.r_[mid - lap, mid, mid + lap]
+            out[t] = (np.interp(mid[len(edges):2 * len(edges)] + h, mid, theta)
+                      - np.interp(mid[len(edges):2 * len(edges)] - h, mid, theta)) / (2 * h)
+        else:
+            inner = (mid - h >= mid[0]) & (mid + h <= mid[-1])
+            out[t, inner] = (np.interp(mid[inner] + h, mid, theta) - np.interp(mid[inner] - h, mid, theta)) / (2 * h)
+    return out
+
+
+def _sign_changes(curvature: np.ndarray, floor: float, periodic: bool) -> np.ndarray:
+    """Per frame, how often the sign of the curvature flips among samples bent tighter than floor."""
+    out = np.zeros(len(curvature), int)
+    for t, k in enumerate(curvature):
+        signs = np.sign(k[np.abs(k) > floor])
+        if len(signs) < 2:
+            continue
+        flips = int(np.count_nonzero(signs[1:] != signs[:-1]))
+        out[t] = flips + int(periodic and signs[0] != signs[-1])
+    return out
+
+
+def stroke_pairs(contours: list[np.ndarray], fill_rule: str = "nonzero") -> np.ndarray:
+    """(P, 2) indices into the concatenated samples: each sample and the one straight across its stroke."""
+    every = max(1, int(round(PAIR_SPACING / np.median(np.linalg.norm(np.diff(contours[0], axis=0), axis=1)))))
+    points = np.vstack(contours)
+    normal = np.zeros_like(points)
+    offset = 0
+    for c in contours:
+        tangent = np.roll(c, -1, axis=0) - np.roll(c, 1, axis=0)
+        normal[offset:offset + len(c)] = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        offset += len(c)
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    region = _ink(contours, fill_rule)
+    probe = points + 0.5 * normal
+    normal[~shapely.contains_xy(region, probe[:, 0], probe[:, 1])] *= -1  # every normal points into the ink
+    index = np.arange(0, len(points), every)
+    points, normal = points[index], normal[index]
+    chord = points[None, :, :] - points[:, None, :]
+    distance = np.linalg.norm(chord, axis=-1)
+    unit = chord / np.maximum(distance, 1e-12)[..., None]
+    ok = ((normal @ normal.T) < PAIR_FACING) & (np.einsum("id,ijd->ij", normal, unit) > PAIR_ALONG_NORMAL)
+    ok &= (distance > 0) & (distance < MAX_STROKE * GLYPH_HEIGHT)
+    distance = np.where(ok, distance, np.inf)
+    partner = np.argmin(distance, axis=1)
+    have = np.isfinite(distance[np.arange(len(points)), partner])
+    i = np.flatnonzero(have)
+    j = partner[i]
+    mid = (points[i] + points[j]) / 2
+    inside = shapely.contains_xy(region, mid[:, 0], mid[:, 1])
+    i, j = i[inside], j[inside]
+    # a chord much wider than the glyph's typical stroke crosses a junction or a bowl's widest
+    # part, where "width" is no stroke's
+    width = np.linalg.norm(points[i] - points[j], axis=1)
+    stroke = width <= STROKE_SPREAD * np.median(width) if len(width) else width > 0
+    return index[np.column_stack([i[stroke], j[stroke]])]
+
+
+def _ink(contours, fill_rule):
+    from ..outline import Outline, filled_region  # the region's exact fill rule, as the mesh is built
+    cubic = [np.stack([c, c + (np.roll(c, -1, axis=0) - c) / 3, c + 2 * (np.roll(c, -1, axis=0) - c) / 3,
+                       np.roll(c, -1, axis=0)], axis=1) for c in contours]
+    return filled_region(Outline(cubic, fill_rule), pieces_per_segment=1)
+
+
+def smoothness(rest: DrawnRest, frames: list[np.ndarray]) -> Smoothness:
+    """The smoothness of `frames`: per frame a list of contours (n_k, 2) like `rest.contours`, or
+    per contour an array (T, n_k, 2)."""
+    per_contour = [np.asarray(f, float).reshape(-1, len(c), 2) for f, c in zip(frames, rest.contours)]
+    n_frames = len(per_contour[0])
+    crease = np.zeros(n_frames)
+    inflections = np.zeros(n_frames)
+    sharpest = 0.0
+    floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
+    for moved, still, runs in zip(per_contour, rest.contours, rest._runs):
+        turned = _wrap(_edge_angles(moved) - _edge_angles(still)[None])
+        for run in runs:
+            field = np.unwrap(turned[:, run.edges], axis=1)
+            left = field - field @ run.trend.T
+            tv = np.abs(np.diff(left, axis=1)).sum(axis=1)
+            if run.periodic:
+                tv += np.abs(left[:, 0] - left[:, -1])
+            crease += np.degrees(tv)
+            k = _curvature(moved, run.edges, run.periodic)
+            if k.shape[1]:
+                sharpest = max(sharpest, float((np.abs(k) - np.abs(run.rest_curvature)[None]).max()))
+            inflections += np.maximum(_sign_changes(k, floor, run.periodic) - run.rest_inflections, 0)
+    width_change = 0.0
+    if len(rest._pairs):
+        i, j = rest._pairs.T
+        points = np.concatenate(per_contour, axis=1)
+        still = np.vstack(rest.contours)
+        w0 = np.linalg.norm(still[i] - still[j], axis=1)
+        w = np.linalg.norm(points[:, i] - points[:, j], axis=-1)
+        width_change = float(np.abs(w / w0[None] - 1).max())
+    return Smoothness(float(crease.mean()), float(crease.max()), float(inflections.mean()),
+                      1.0 / sharpest if sharpest > 0 else float("inf"), width_change)

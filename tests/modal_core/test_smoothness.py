@@ -1,0 +1,89 @@
+"""The smoothness measure on synthetic motions with known answers."""
+import numpy as np
+import pytest
+
+from modal_core.curve_modes import modal_curve
+from modal_core.glyph import load_glyph
+from modal_core.metrics.smoothness import smoothness
+from modal_core.typefaces import default_font
+
+
+@pytest.fixture(scope="module", params=["O", "K"])
+def rest(request, k_basis):
+    letter = request.param
+    basis = k_basis if letter == "K" else None
+    return modal_curve(load_glyph(default_font(), letter), letter, basis=basis).drawn_rest()
+
+
+def _centre(rest):
+    return np.vstack(rest.contours).mean(axis=0)
+
+
+def _apply(rest, motion):
+    """Two frames: rest and the motion (per contour (n, 2) → (n, 2))."""
+    return [np.stack([c, motion(c)]) for c in rest.contours]
+
+
+def _bumps(rest, profile):
+    """Displace the first contour along its normal by profile(arc length, total length)."""
+    frames = []
+    for k, c in enumerate(rest.contours):
+        moved = c.copy()
+        if k == 0:
+            s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))]
+            t = np.roll(c, -1, axis=0) - np.roll(c, 1, axis=0)
+            normal = np.column_stack([-t[:, 1], t[:, 0]]) / np.linalg.norm(t, axis=1, keepdims=True)
+            moved = c + profile(s, s[-1])[:, None] * normal
+        frames.append(np.stack([c, moved]))
+    return frames
+
+
+def test_rest_and_rigid_motions_score_zero(rest):
+    assert smoothness(rest, _apply(rest, lambda c: c)).crease == 0.0
+    ctr, a = _centre(rest), 0.2
+    rotation = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    s = smoothness(rest, _apply(rest, lambda c: (c - ctr) @ rotation.T + ctr + [7.0, -3.0]))
+    assert s.crease < 1e-6 and s.new_inflections == 0 and s.stroke_width_change < 1e-9
+    assert s.sharpest_new_bend > 1e6
+
+
+def test_affine_motion_scores_near_zero_and_its_width_change_is_the_stretch(rest):
+    ctr = _centre(rest)
+    s = smoothness(rest, _apply(rest, lambda c: (c - ctr) @ np.array([[1.1, 0.08], [0.0, 1.0]]).T + ctr))
+    assert s.crease < 6.0 and s.new_inflections == 0 and s.sharpest_new_bend > 50
+    assert 0.05 < s.stroke_width_change < 0.12  # 10 % wider across vertical strokes, less elsewhere
+
+
+def test_a_smooth_bend_is_small(rest):
+    ctr = _centre(rest)
+
+    def bend(c):
+        out = c.copy()
+        out[:, 0] += 8.0 * ((c[:, 1] - ctr[1]) / 96.0) ** 2
+        return out
+    s = smoothness(rest, _apply(rest, bend))
+    assert s.crease < 10.0 and s.new_inflections == 0 and s.sharpest_new_bend > 100
+
+
+def test_lumps_and_notches_are_large_and_notches_are_sharp(rest):
+    def lumps(s, length):
+        return sum(np.exp(-0.5 * ((s - length * (i + 0.5) / 4) / 6.0) ** 2) for i in range(4))
+
+    def notches(s, length):
+        return sum(np.maximum(0, 1 - np.abs(s - length * (i + 0.5) / 4) / 2.0) for i in range(4))
+    lumpy, notched = smoothness(rest, _bumps(rest, lumps)), smoothness(rest, _bumps(rest, notches))
+    assert 30 < lumpy.crease < 130  # four 1 px lumps: tens of degrees each
+    assert notched.crease > 150 and notched.crease > 1.5 * lumpy.crease
+    assert notched.sharpest_new_bend < 5.0 < lumpy.sharpest_new_bend
+    assert notched.new_inflections >= 4
+
+
+def test_a_pinch_shows_as_stroke_width_change(rest):
+    ctr = _centre(rest)
+
+    def pinch(c):  # squeeze the letter's upper half towards its vertical axis, up to 40 %
+        out = c.copy()
+        upper = np.clip((ctr[1] - c[:, 1]) / 96.0, 0, 1)
+        out[:, 0] = ctr[0] + (c[:, 0] - ctr[0]) * (1 - 0.4 * upper)
+        return out
+    assert smoothness(rest, _apply(rest, pinch)).stroke_width_change > 0.25
