@@ -6,6 +6,7 @@ from modal_core.basis import compute_basis
 from modal_core.curve_modes import bezier_displacements
 from modal_core.drive import Drive, phase_groups
 from modal_core.outline import Outline
+from modal_core.stored import StoredBasis
 
 FONTS = {"builtin": None, "liberation_serif": "modal_core/fonts/liberation_serif/LiberationSerif-Regular.ttf"}
 
@@ -47,6 +48,11 @@ def displacements(basis, curve) -> np.ndarray:
     per_contour = bezier_displacements(basis, Outline.from_bezier_points(splines))
     d = np.concatenate([np.concatenate([c[i] for c in per_contour]) for i in range(3)])
     return np.concatenate([d, np.zeros((len(d), 1, d.shape[2]))], axis=1)
+
+
+def key_units(obj) -> np.ndarray:
+    """Px of α per slider unit of every mode of a modal curve, as Compute Modes stored them."""
+    return StoredBasis.from_record(obj.modal_letter["basis"]).key_units
 
 
 def drive_from_settings(letter) -> Drive:

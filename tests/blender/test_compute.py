@@ -3,9 +3,11 @@ import numpy as np
 import pytest
 
 from modal_core.stored import StoredBasis
-from modal_core.timeline import KEY_UNIT, SLIDER_LIMIT
+from modal_core.curve_modes import modal_curve
+from modal_core.timeline import slider_ranges
 from tests.blender import harness
-from tests.blender.predict import FONTS, control_points, displacements, evaluated_points, reference_basis
+from tests.blender.predict import (FONTS, blender_outline, control_points, displacements, evaluated_points, key_units,
+                                   reference_basis)
 
 
 def compute(bpy, text):
@@ -36,7 +38,12 @@ def test_one_shape_key_per_mode_with_readable_names(bpy, font):
     assert len(blocks) == 1 + basis.n_modes  # the Basis key, then one per mode
     assert [kb.name for kb in blocks[1:]] == [f"K.{m.name}" for m in basis.modes]
     assert "K.upper_arm.rotate" in blocks and "K.whole.bend" in blocks
-    assert all(kb.slider_min == -SLIDER_LIMIT and kb.slider_max == SLIDER_LIMIT for kb in blocks[1:])
+    units = key_units(obj)
+    reference = modal_curve(blender_outline(text, bpy.context.evaluated_depsgraph_get()), "K", text.data.resolution_u)
+    np.testing.assert_allclose(units, reference.key_units, rtol=1e-9)  # every slider at 1: the same reach
+    limits = slider_ranges(units)
+    np.testing.assert_allclose([kb.slider_max for kb in blocks[1:]], limits, rtol=1e-6)
+    np.testing.assert_allclose([kb.slider_min for kb in blocks[1:]], -limits, rtol=1e-6)
     assert [m.name for m in obj.modal_letter.modes] == [m.name for m in basis.modes]
     assert [p.name for p in obj.modal_letter.parts] == basis.partition.names
 
@@ -47,17 +54,17 @@ def test_sliders_move_the_evaluated_curve_by_the_mode(bpy, font):
     basis = reference_basis(text, bpy.context.evaluated_depsgraph_get())
     obj = compute(bpy, text)
     rest = rest_points(obj)
-    moves = displacements(basis, obj.data)
+    moves = displacements(basis, obj.data) * key_units(obj)  # per slider unit
     blocks = obj.data.shape_keys.key_blocks
     depsgraph = bpy.context.evaluated_depsgraph_get()
     np.testing.assert_allclose(evaluated_points(obj, depsgraph), rest, atol=1e-6)
     for m in (0, basis.n_modes // 2, basis.n_modes - 1):
         blocks[m + 1].value = -1.3
         depsgraph = bpy.context.evaluated_depsgraph_get()
-        np.testing.assert_allclose(evaluated_points(obj, depsgraph), rest - 1.3 * KEY_UNIT * moves[:, :, m], atol=2e-5)
+        np.testing.assert_allclose(evaluated_points(obj, depsgraph), rest - 1.3 * moves[:, :, m], atol=2e-5)
         blocks[m + 1].value = 0.0
     blocks[2].value, blocks[5].value = 0.4, 0.7  # sliders add up
-    expected = rest + KEY_UNIT * (0.4 * moves[:, :, 1] + 0.7 * moves[:, :, 4])
+    expected = rest + 0.4 * moves[:, :, 1] + 0.7 * moves[:, :, 4]
     np.testing.assert_allclose(evaluated_points(obj, bpy.context.evaluated_depsgraph_get()), expected, atol=2e-5)
 
 

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from modal_core.presets import PRESETS
-from modal_core.timeline import KEY_UNIT, in_slider_units, loop_time
+from modal_core.timeline import slider_values as predicted_sliders
 from tests.blender import harness
 from tests.blender.predict import (FONTS, control_points, displacements, drive_from_settings, evaluated_points,
-                                   reference_basis)
+                                   key_units, reference_basis)
 
 FRAMES = (1, 7, 13, 30, 48, 49, 100)
 
@@ -27,9 +27,10 @@ def slider_values(obj):
     return np.array([blocks[m.key].value for m in obj.modal_letter.modes])
 
 
-def expected_sliders(letter, frame):
-    drive = in_slider_units(drive_from_settings(letter))
-    return drive.coefficients(loop_time([frame], letter.start_frame, letter.loop_frames))[0]
+def expected_sliders(obj, frame):
+    letter = obj.modal_letter
+    return predicted_sliders(drive_from_settings(letter), [frame], letter.start_frame, letter.loop_frames,
+                             key_units(obj))[0]
 
 
 @pytest.mark.parametrize("font", sorted(FONTS))
@@ -37,7 +38,7 @@ def test_driven_curve_equals_modal_core(bpy, font):
     obj, basis = modal_letter(bpy, FONTS[font])
     letter = obj.modal_letter
     assert bpy.ops.mkt.apply_preset(preset='gait', seed=7) == {'FINISHED'}
-    letter.loop_frames, letter.start_frame, letter.speed, letter.a_max = 48, 1, 1, 24.0
+    letter.loop_frames, letter.start_frame, letter.speed, letter.a_max = 48, 1, 1, 18.0
     assert len(drivers(obj)) == len(letter.modes)
     assert all(fc.driver.is_simple_expression and fc.driver.is_valid for fc in drivers(obj))
     assert not any("tanh" in fc.driver.expression for fc in drivers(obj))
@@ -45,10 +46,10 @@ def test_driven_curve_equals_modal_core(bpy, font):
     moves = displacements(basis, obj.data)
     for frame in FRAMES:
         bpy.context.scene.frame_set(frame)
-        sliders = expected_sliders(letter, frame)
+        sliders = expected_sliders(obj, frame)
         np.testing.assert_allclose(slider_values(obj), sliders, atol=1e-6)
         points = evaluated_points(obj, bpy.context.evaluated_depsgraph_get())
-        np.testing.assert_allclose(points, rest + moves @ (KEY_UNIT * sliders), atol=2e-5)
+        np.testing.assert_allclose(points, rest + moves @ (key_units(obj) * sliders), atol=2e-5)
     bpy.context.scene.frame_set(1)
     start = slider_values(obj)
     bpy.context.scene.frame_set(49)
@@ -64,7 +65,7 @@ def test_every_preset_fills_the_drive_and_plays(bpy):
         amplitudes = np.array([m.amplitudes[:] for m in letter.modes])
         assert np.abs(amplitudes).max() > 0
         bpy.context.scene.frame_set(5)
-        np.testing.assert_allclose(slider_values(obj), expected_sliders(letter, 5), atol=1e-6)
+        np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 5), atol=1e-6)
         assert np.abs(slider_values(obj)).max() > 1e-3
 
 
@@ -78,7 +79,7 @@ def test_editing_the_drive_rewrites_the_drivers(bpy):
     letter.parts[1].phase = 0.8
     letter.loop_frames = 24
     bpy.context.scene.frame_set(10)
-    np.testing.assert_allclose(slider_values(obj), expected_sliders(letter, 10), atol=1e-6)
+    np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 10), atol=1e-6)
     assert abs(slider_values(obj)[4]) > 0.01
 
 

@@ -63,7 +63,8 @@ def test_a_fresh_blender_reads_everything_back(bpy, tmp_path):
     got = json.loads(run.stdout.strip().splitlines()[-1])
     assert got["addon"] == []
     assert got["keys"] == [kb.name for kb in obj.data.shape_keys.key_blocks]
-    assert all(r == [-2.0, 2.0] for r in got["ranges"])
+    np.testing.assert_allclose(got["ranges"], [[kb.slider_min, kb.slider_max] for kb in obj.data.shape_keys.key_blocks[1:]])
+    assert all(lo == -hi and 2.0 <= hi <= 10.0 for lo, hi in got["ranges"])
     assert len(got["simple"]) == len(obj.modal_letter.modes) and all(got["simple"])
     for frame in expected:  # drivers play without the extension and without Python
         np.testing.assert_allclose(got["values"][frame], expected[frame], atol=1e-7)

@@ -3,7 +3,6 @@ import numpy as np
 
 from modal_core.parts import PART_COLOURS
 from modal_core.stored import StoredBasis
-from modal_core.timeline import KEY_UNIT
 from tests.blender import harness
 
 
@@ -36,9 +35,10 @@ def test_show_parts_overlay_follows_the_sliders(bpy, extension):
     np.testing.assert_allclose(positions[:, :2], stored.transform.from_canvas(stored.vertices), atol=1e-5)
     assert triangles.max() < len(positions) and colours.shape == (len(positions), 4)
     stem_colour = [int(PART_COLOURS[0][i:i + 2], 16) / 255 for i in (1, 3, 5)]
-    inside_stem = (stored.weights[0] == 1) & (stored.weights[1:].sum(axis=0) == 0)
-    np.testing.assert_allclose(colours[inside_stem, :3], np.tile(stem_colour, (inside_stem.sum(), 1)), atol=1e-6)
+    inside_stem = stored.weights[0] > 1 - 1e-6
+    assert inside_stem.sum() > 10
+    np.testing.assert_allclose(colours[inside_stem, :3], np.tile(stem_colour, (inside_stem.sum(), 1)), atol=1e-5)
     obj.data.shape_keys.key_blocks[1].value = 1.0  # stem.move_x
     moved, _, _ = geometry(obj)
-    shift = stored.transform.vectors_from_canvas(KEY_UNIT * stored.fields[:, 0].reshape(-1, 2))
+    shift = stored.transform.vectors_from_canvas(stored.key_units[0] * stored.fields[:, 0].reshape(-1, 2))
     np.testing.assert_allclose(moved[:, :2] - positions[:, :2], shift, atol=1e-5)
