@@ -49,7 +49,8 @@ demo: extension
 	$(PY) -m modal_core parts --out out/parts_dejavu_sans.png
 	$(PY) -m tests.blender.demo --out out
 	@echo "demo: open out/K_loop.gif (K, built-in font, Cycles) and out/K_loop.blend in Blender;"
-	@echo "      out/K_modes.png shows every mode of K, out/parts_dejavu_sans.png the parts of A-Z"
+	@echo "      out/presets_sheet.png shows every preset on K A R S W (built-in font, as Blender plays them),"
+	@echo "      out/K_modes.png every mode of K at slider +-1, out/parts_dejavu_sans.png the parts of A-Z"
 
 test: $(VENV)/.installed
 	$(PY) -m pytest tests -q

@@ -21,11 +21,13 @@ def _add_glyph_arguments(p: argparse.ArgumentParser):
     p.add_argument("--eigenmodes-per-part", type=int, default=2, help="2 (paper) or 4 (ablation)")
 
 
+def _options(args) -> BasisOptions:
+    return BasisOptions(orthogonalize=not args.no_orthogonalize, global_only=args.global_only,
+                        eigenmodes_per_part=args.eigenmodes_per_part)
+
+
 def _basis(args):
-    options = BasisOptions(orthogonalize=not args.no_orthogonalize, global_only=args.global_only,
-                           eigenmodes_per_part=args.eigenmodes_per_part)
-    font = args.font or default_font()
-    return compute_basis(load_glyph(font, args.letter), args.letter, options)
+    return compute_basis(load_glyph(args.font or default_font(), args.letter), args.letter, _options(args))
 
 
 def _print_summary(summary: dict):
@@ -47,7 +49,7 @@ def main(argv=None) -> int:
     p = sub.add_parser("basis", help="compute a letter's mode basis and print a summary")
     _add_glyph_arguments(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p = sub.add_parser("gallery", help="draw the parts and every mode displaced both ways")
+    p = sub.add_parser("gallery", help="draw the parts and every mode's slider at ±1")
     _add_glyph_arguments(p)
     p.add_argument("--out", required=True, help="PNG path")
     p = sub.add_parser("parts", help="draw the partition of many letters of one face")
@@ -66,8 +68,10 @@ def main(argv=None) -> int:
                 else:
                     _print_summary(summary)
             elif args.command == "gallery":
+                from .curve_modes import modal_curve
                 from .gallery import mode_gallery
-                mode_gallery(_basis(args), args.out)
+                outline = load_glyph(args.font or default_font(), args.letter)
+                mode_gallery(modal_curve(outline, args.letter, options=_options(args)), args.out)
                 print(f"wrote {args.out}")
             else:
                 from .gallery import parts_sheet

@@ -135,26 +135,29 @@ class ModalCurve:
         return [tuple(rest + d @ alpha for rest, d in zip(points, moved))
                 for points, moved in zip(self.outline.to_bezier_points(), self.displacements)]
 
-    def sample_counts(self) -> list[np.ndarray]:
-        """Samples per segment that read the curve at most SAMPLE_SPACING canvas px apart."""
-        return [segment_samples(self.basis.transform.to_canvas(c), SAMPLE_SPACING) for c in self.outline.contours]
-
     def drawn(self, alphas) -> list[np.ndarray]:
         """Per contour (T, n_samples, 2) in canvas px: the curve that the control points (as the shape
         keys hold them) draw at each α of `alphas` (T, n_modes), read densely."""
-        counts = self.sample_counts()
-        to_canvas = self.basis.transform.to_canvas
-        frames = [Outline.from_bezier_points(self.control_points(a), self.outline.fill_rule).contours
+        frames = [Outline.from_bezier_points(self.control_points(a), self.outline.fill_rule)
                   for a in np.atleast_2d(alphas)]
-        return [np.stack([to_canvas(sample_contour(f[k], counts[k])) for f in frames])
-                for k in range(len(self.outline.contours))]
+        return read_curves(self.outline, frames, self.basis.transform.to_canvas)[1]
 
     def drawn_rest(self):
         """The rest curve's samples in canvas px and its corners, for `metrics.smoothness`."""
-        from .metrics.smoothness import DrawnRest
-        counts = self.sample_counts()
-        contours = [self.basis.transform.to_canvas(sample_contour(c, n)) for c, n in zip(self.outline.contours, counts)]
-        return DrawnRest(contours, sample_corners(self.outline, counts), self.outline.fill_rule)
+        return read_curves(self.outline, [], self.basis.transform.to_canvas)[0]
+
+
+def read_curves(rest: Outline, frames: list[Outline], to_canvas):
+    """The rest outline and frames of it (same topology, source units) read densely for
+    `metrics.smoothness`: the rest's samples and corners, and per contour (T, n_samples, 2) — the
+    same curve parameters in every frame, at most SAMPLE_SPACING canvas px apart at rest."""
+    from .metrics.smoothness import DrawnRest
+    counts = [segment_samples(to_canvas(c), SAMPLE_SPACING) for c in rest.contours]
+    still = DrawnRest([to_canvas(sample_contour(c, n)) for c, n in zip(rest.contours, counts)],
+                      sample_corners(rest, counts), rest.fill_rule)
+    moving = [np.stack([to_canvas(sample_contour(f.contours[k], n)) for f in frames]) if frames else None
+              for k, n in enumerate(counts)]
+    return still, moving
 
 
 def modal_curve(outline: Outline, letter: str | None = None, resolution: int = 12,

@@ -57,19 +57,37 @@ class Drive:
     def simple_expression(self, mode: int, start_frame: float, loop_frames: float, scale: float = 1.0) -> str:
         """scale · α_mode as a Blender *simple expression* of `frame` (no Python needed to play it).
 
-        tanh is outside Blender's simple-expression set, so tanh(x) = 2 / (1 + exp(-2x)) − 1;
-        constants are written with full precision so the driver matches `coefficients`.
+        tanh is outside Blender's simple-expression set, so tanh(x) = 2 / (1 + exp(-2x)) − 1.
+        Constants carry EXPRESSION_DIGITS significant digits (a slider value off by < 1e-6 over
+        hundreds of frames) and zero terms are left out, so three harmonics stay far inside
+        Blender's 255-character limit on an expression; numbers are formatted by hand, never by
+        numpy's repr (numpy 2 writes `np.float64(...)`).
         """
+        # time counts from the loop's start, so w's rounding is not multiplied by a large frame
+        since_start = f"(frame{_signed(-start_frame)})" if start_frame else "frame"
         terms = []
         for k in range(1, self.harmonics + 1):
             a = self.amplitudes[mode, k - 1] / (self.a_max * np.sqrt(self.harmonics))
             if a == 0.0:
                 continue
             w = 2 * np.pi * self.speed * k / loop_frames
-            phase = self.phases[self.phase_group[mode]] - w * start_frame
-            terms.append(f"{a!r}*sin({w!r}*frame+{phase!r})")
-        x = "+".join(terms) if terms else "0.0"
-        return f"{float(self.a_max * scale)!r}*(2/(1+exp(-2*({x})))-1)"
+            phase = (self.phases[self.phase_group[mode]] + np.pi) % (2 * np.pi) - np.pi
+            terms.append(f"{_number(a)}*sin({_number(w)}*{since_start}{_signed(phase)})")
+        x = "+".join(terms).replace("+-", "-") if terms else "0"
+        return f"{_number(self.a_max * scale)}*(2/(1+exp(-2*({x})))-1)"
+
+
+EXPRESSION_DIGITS = 10
+MAX_EXPRESSION = 255  # Blender cuts a driver expression longer than this
+
+
+def _number(x: float) -> str:
+    return format(float(x), f".{EXPRESSION_DIGITS}g")
+
+
+def _signed(x: float) -> str:
+    text = _number(x)
+    return text if text.startswith("-") else "+" + text
 
 
 def phase_groups(modes) -> tuple[np.ndarray, list[str]]:

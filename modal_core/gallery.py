@@ -1,4 +1,5 @@
-"""Pictures a designer looks at first: a letter's parts in colour and every mode played both ways."""
+"""Pictures a designer looks at first: a letter's parts in colour, every mode played both ways,
+and sheets of motions (presets × letters) frame by frame."""
 from __future__ import annotations
 
 import math
@@ -13,10 +14,12 @@ from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path  # noqa: E402
 
 from .basis import ModalBasis  # noqa: E402
+from .curve_modes import ModalCurve  # noqa: E402
 from .outline import CANVAS_SIZE  # noqa: E402
 from .parts import PART_COLOURS  # noqa: E402
 
-DISPLAY_AMPLITUDE = 8.0  # px of RMS displacement shown each way (a_max is 20.7)
+SHOWN_SLIDER = 1.0  # each mode is shown with its slider at ±this
+FRAME_STEP = 0.92  # of the canvas between a motion sheet's frames: a wide W (272 px) does not touch its neighbour
 
 
 def _compound_path(rings: list[np.ndarray]) -> Path:
@@ -51,32 +54,58 @@ def draw_parts(ax, basis: ModalBasis, title: str | None = None):
     _frame(ax, title or f"{basis.letter or '?'}: {parts.n_parts} parts, {basis.mesh.n_vertices} vertices")
 
 
-def draw_mode(ax, basis: ModalBasis, mode: int, rings: list[np.ndarray], displacement: list[np.ndarray],
-              amplitude: float = DISPLAY_AMPLITUDE):
-    ax.add_patch(PathPatch(_compound_path(rings), fill=False, lw=0.5, ec="0.6"))
-    for sign, colour in ((-1, "#4363d8"), (1, "#f58231")):
-        moved = [r + sign * amplitude * d[:, :, mode] for r, d in zip(rings, displacement)]
-        ax.add_patch(PathPatch(_compound_path(moved), fc=colour, ec=colour, alpha=0.45, lw=0.5))
-    info = basis.modes[mode]
-    _frame(ax, info.name)
+def draw_mode(ax, curve: ModalCurve, mode: int, slider: float = SHOWN_SLIDER):
+    """One mode with its slider at −slider (blue) and +slider (orange) over the rest (grey)."""
+    alpha = np.zeros((3, curve.basis.n_modes))
+    alpha[1, mode], alpha[2, mode] = -slider * curve.key_units[mode], slider * curve.key_units[mode]
+    frames = curve.drawn(alpha)
+    ax.add_patch(PathPatch(_compound_path([f[0] for f in frames]), fill=False, lw=0.5, ec="0.6"))
+    for t, colour in ((1, "#4363d8"), (2, "#f58231")):
+        ax.add_patch(PathPatch(_compound_path([f[t] for f in frames]), fc=colour, ec=colour, alpha=0.45, lw=0.5))
+    _frame(ax, curve.basis.modes[mode].name)
 
 
-def mode_gallery(basis: ModalBasis, out_path, columns: int = 6, dpi: int = 110):
-    """Parts, then every mode at ±DISPLAY_AMPLITUDE px RMS (blue −, orange +, grey rest)."""
-    rings = basis.outline.flatten(12)
-    split = np.cumsum([len(r) for r in rings])[:-1]
-    displacement = np.split(basis.at_points(np.vstack(rings)), split)
+def mode_gallery(curve: ModalCurve, out_path, columns: int = 6, dpi: int = 110):
+    """Parts, then every mode as its slider plays it at ±SHOWN_SLIDER (blue −, orange +, grey rest)."""
+    basis = curve.basis
     cells = 1 + basis.n_modes
     rows = math.ceil(cells / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(columns * 1.9, rows * 2.0))
     axes = np.atleast_1d(axes).ravel()
     draw_parts(axes[0], basis)
     for m in range(basis.n_modes):
-        draw_mode(axes[m + 1], basis, m, rings, displacement)
+        draw_mode(axes[m + 1], curve, m)
     for ax in axes[cells:]:
         ax.axis("off")
-    fig.suptitle(f"{basis.letter or '?'} — {basis.n_modes} modes, shown at ±{DISPLAY_AMPLITUDE:g} px RMS", fontsize=10)
+    fig.suptitle(f"{basis.letter or '?'} — {basis.n_modes} modes, each slider at ±{SHOWN_SLIDER:g}", fontsize=10)
     fig.tight_layout()
+    fig.savefig(out_path, dpi=dpi)
+    plt.close(fig)
+
+
+def motion_sheet(rows: list[tuple[str, list[tuple[str, list[list[np.ndarray]]]]]], out_path, dpi: int = 100):
+    """A grid of motions: per row (a label and its cells), per cell (a title and its frames), each
+    frame a list of closed rings in canvas px, filled by the even-odd rule; the frames of a cell
+    stand side by side, so lumps, notches and pinches show from frame to frame."""
+    n_cols = max(len(cells) for _, cells in rows)
+    n_frames = max(len(frames) for _, cells in rows for _, frames in cells)
+    fig, axes = plt.subplots(len(rows), n_cols, figsize=(n_cols * 0.85 * n_frames, len(rows) * 0.9), squeeze=False)
+    for r, (label, cells) in enumerate(rows):
+        for c, (title, frames) in enumerate(cells):
+            ax = axes[r, c]
+            for i, rings in enumerate(frames):
+                shifted = [ring + [i * CANVAS_SIZE * FRAME_STEP, 0] for ring in rings]
+                ax.add_patch(PathPatch(_compound_path(shifted), fc="#222222", ec="none"))
+            ax.set_xlim(0, CANVAS_SIZE * (FRAME_STEP * (n_frames - 1) + 1))
+            ax.set_ylim(CANVAS_SIZE * 0.9, CANVAS_SIZE * 0.1)
+            ax.set_aspect("equal")
+            ax.axis("off")
+            if r == 0:
+                ax.set_title(title, fontsize=9)
+        axes[r, 0].text(-0.02, 0.5, label, transform=axes[r, 0].transAxes, ha="right", va="center", fontsize=10)
+        for ax in axes[r, len(cells):]:
+            ax.axis("off")
+    fig.tight_layout(pad=0.3)
     fig.savefig(out_path, dpi=dpi)
     plt.close(fig)
 

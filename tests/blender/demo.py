@@ -1,24 +1,76 @@
-"""`make demo`: the built-in font's K, computed, driven by a preset and rendered with Cycles.
+"""`make demo`: the built-in font's K, computed, driven by a preset and rendered with Cycles;
+and every preset on K A R S W as Blender plays them.
 
 Runs Blender headless (the bpy module) with the built extension installed in a throw-away user
 folder, exactly as a designer would use it: Compute Modes, a preset, Set Up Render. Writes
 `K_loop.gif` (one seamless loop), `K_strip.png` (eight frames of it side by side) and
-`K_loop.blend` (which plays without the extension: its drivers are simple expressions).
+`K_loop.blend` (which plays without the extension: its drivers are simple expressions). Then
+`presets_sheet.png`: every preset (columns) on K A R S W (rows) in the built-in font, four frames
+of the loop each, drawn from the curve Blender evaluates; and `smoothness_builtin.json`, the
+smoothness measure (`modal_core.metrics.smoothness`) of the same clips over 16 frames.
 
     python -m tests.blender.demo --out out [--preset wave] [--frames 36] [--size 240]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 from PIL import Image
 
+from modal_core.curve_modes import read_curves
+from modal_core.metrics.smoothness import smoothness
+from modal_core.metrics.smoothness_report import LETTERS
+from modal_core.outline import Outline
+from modal_core.presets import PRESETS
+from modal_core.stored import StoredBasis
 from tests.blender import harness
 
 STRIP_FRAMES = 8
+SHEET_FRAMES = (0, 4, 8, 12)  # of a 16-frame loop
+MEASURED_FRAMES = 16
+
+
+def evaluated_outline(bpy, obj) -> Outline:
+    """The outline Blender evaluates for the curve now (shape keys and drivers applied)."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    evaluated = obj.evaluated_get(depsgraph)
+    splines = [[np.array([getattr(p, attr)[:2] for p in s.bezier_points]) for attr in ("co", "handle_left", "handle_right")]
+               for s in evaluated.to_curve(depsgraph, apply_modifiers=True).splines]
+    evaluated.to_curve_clear()
+    return Outline.from_bezier_points(splines, fill_rule="evenodd")
+
+
+def presets_sheet(bpy, out: Path) -> list[dict]:
+    """Every preset on every letter of LETTERS: the sheet's frames and each clip's smoothness."""
+    from modal_core.gallery import motion_sheet
+    rows, measured = [], []
+    for letter in LETTERS:
+        bpy.ops.wm.read_homefile(use_empty=True)
+        harness.text_object(letter)
+        bpy.ops.mkt.compute_modes()
+        obj = bpy.context.active_object
+        settings = obj.modal_letter
+        settings.loop_frames, settings.start_frame = MEASURED_FRAMES, 1
+        to_canvas = StoredBasis.from_record(settings["basis"]).transform.to_canvas
+        rest = evaluated_outline(bpy, obj)
+        cells = []
+        for preset in PRESETS:
+            bpy.ops.mkt.apply_preset(preset=preset)
+            frames = []
+            for f in range(MEASURED_FRAMES):
+                bpy.context.scene.frame_set(1 + f)
+                frames.append(evaluated_outline(bpy, obj))
+            still, moving = read_curves(rest, frames, to_canvas)
+            measured.append({"letter": letter, "preset": preset, **smoothness(still, moving).to_dict()})
+            cells.append((preset, [[to_canvas(ring) for ring in frames[f].flatten(8)] for f in SHEET_FRAMES]))
+        rows.append((letter, cells))
+    motion_sheet(rows, out / "presets_sheet.png")
+    return measured
 
 
 def main(argv=None) -> int:
@@ -67,6 +119,15 @@ def main(argv=None) -> int:
         strip.paste(frame, (i * args.size, 0))
     strip.save(args.out / "K_strip.png")
     print(f"wrote {gif}, {args.out / 'K_strip.png'} and {args.out / 'K_loop.blend'}")
+
+    measured = presets_sheet(bpy, args.out)
+    (args.out / "smoothness_builtin.json").write_text(json.dumps(measured, indent=1, default=float))
+    print(f"{'letter':6} {'preset':8} {'E °':>6} {'infl':>5} {'bend px':>8} {'width':>6}")
+    for row in measured:
+        print(f"{row['letter']:6} {row['preset']:8} {row['crease']:6.1f} {row['new_inflections']:5.2f} "
+              f"{row['sharpest_new_bend']:8.1f} {row['stroke_width_change']:6.1%}")
+    print(f"built-in font, {len(measured)} clips: mean E {np.mean([r['crease'] for r in measured]):.1f}°; "
+          f"wrote {args.out / 'presets_sheet.png'} and {args.out / 'smoothness_builtin.json'}")
     return 0
 
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from modal_core.drive import Drive, phase_groups, still_drive
+from modal_core.drive import MAX_EXPRESSION, Drive, phase_groups, still_drive
 
 
 def random_drive(n_modes=16, n_groups=4, seed=0):
@@ -34,7 +34,24 @@ def test_simple_expression_evaluates_to_the_drive():
         expr = drive.simple_expression(m, start, loop)
         assert "tanh" not in expr
         values = [eval(expr, {"sin": np.sin, "exp": np.exp, "frame": f}) for f in frames]
-        np.testing.assert_allclose(values, expected[:, m], atol=1e-9)
+        np.testing.assert_allclose(values, expected[:, m], atol=1e-8)
+
+
+def test_expressions_fit_blenders_limit_at_any_drive_and_stay_exact():
+    """Blender cuts an expression at 255 characters (a cut driver is a syntax error that silently
+    stops its mode): three harmonics of extreme amplitudes, phases, speeds and start frames fit,
+    with room to spare, and still evaluate to the drive."""
+    rng = np.random.default_rng(3)
+    drive = Drive(rng.normal(0, 60, (21, 3)) * 10.0 ** rng.integers(-9, 1, (21, 3)),
+                  rng.uniform(-1e4, 1e4, 5), np.repeat(np.arange(5), [5, 5, 5, 5, 1]), a_max=41.4, speed=8)
+    start, loop = 12345.0, 7.0
+    frames = np.arange(start, start + 3 * loop)
+    expected = drive.coefficients((frames - start) / loop)
+    for m in range(21):
+        expr = drive.simple_expression(m, start, loop, scale=1 / 2.07)
+        assert len(expr) <= MAX_EXPRESSION - 40 and "np." not in expr and "e+" not in expr.split("frame")[0]
+        values = [eval(expr, {"sin": np.sin, "exp": np.exp, "frame": f}) for f in frames]
+        np.testing.assert_allclose(np.multiply(values, 2.07), expected[:, m], atol=1e-5 * 41.4)
 
 
 def test_phase_groups_follow_parts():

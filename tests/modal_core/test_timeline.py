@@ -39,4 +39,4 @@ def test_expressions_evaluate_to_the_slider_values():
     np.testing.assert_allclose(values[0], values[-1], atol=1e-12)  # the closing frame repeats the first
     for m, expr in enumerate(slider_expressions(drive, start, loop, UNITS)):
         got = [eval(expr, {"sin": np.sin, "exp": np.exp, "frame": f}) for f in frames]
-        np.testing.assert_allclose(got, values[:, m], atol=1e-12)
+        np.testing.assert_allclose(got, values[:, m], atol=1e-8)
