@@ -13,6 +13,9 @@ Outlines are lists of closed contours; a contour is a list of [x, y] control poi
 cubic segment (on-curve point, its outgoing handle, the next point's incoming handle), the
 segment ending at the next segment's first point. Coordinates are canvas pixels (y down);
 `transform` maps source units (font or Blender) to canvas: x_c = s·x + tx, y_c = −s·y + ty.
+The basis may carry `amplitude_map` (n_modes × n_modes, upper triangular): the optimizer then
+learns in the coordinates it maps from (the paper's orthogonalized basis) and plays, and
+returns, the modes' own amplitudes R⁻¹β.
 """
 from __future__ import annotations
 

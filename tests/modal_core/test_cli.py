@@ -38,3 +38,18 @@ def test_lowercase_warns_but_works():
     out = run("basis", "--letter", "g")
     assert out.returncode == 0, out.stderr
     assert "automatic" in out.stdout and "no entry in the part table" in out.stderr
+
+
+def test_smoothness_report_prints_the_table_and_the_bars(tmp_path):
+    rows = tmp_path / "rows.json"
+    out = subprocess.run([sys.executable, "-m", "modal_core.metrics.smoothness_report", "--faces", "dejavu_sans",
+                          "--letters", "KS", "--presets", "wave,flap", "--json", str(rows)],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "mean E ≤ 15°" in out.stdout and "K.upper_arm.rotate" in out.stdout
+    data = json.loads(rows.read_text())
+    assert data["summary"]["clips"] == 4 and len(data["clips"]) == 4
+    assert {c["preset"] for c in data["clips"]} == {"wave", "flap"}
+    assert len(data["modes"]) == 2 * (16 + 11)  # every mode of K (16) and S (11) at slider 0.3 and 1
+    for clip in data["clips"]:  # these letters and presets are smooth (E was 230-480° before)
+        assert clip["crease"] < 20 and clip["sharpest_new_bend"] > 5 and clip["articulated"] > 2
