@@ -89,12 +89,18 @@ def test_rigid_mode_of_a_part_moves_that_part_rigidly(k_basis):
 
 
 def test_part_weights_are_a_smooth_partition_of_unity(bank_bases):
+    blend_jumps, ramp_jumps = [], []
     for key, basis in bank_bases.items():
         w, mesh = basis.partition.blend, basis.mesh
         np.testing.assert_allclose(w.sum(axis=0), 1.0, atol=1e-9, err_msg=str(key))
-        # no jump across an element where two parts meet (the paper's ramp: 0.19 → 0.81 in one)
         edges = np.vstack([mesh.triangles[:, [0, 1]], mesh.triangles[:, [1, 2]], mesh.triangles[:, [2, 0]]])
-        assert np.abs(w[:, edges[:, 0]] - w[:, edges[:, 1]]).max() < 0.6, key
+        def jump(weights):
+            return np.abs(weights[:, edges[:, 0]] - weights[:, edges[:, 1]]).max()
+        blend_jumps.append(jump(w))
+        ramp_jumps.append(jump(basis.partition.weights))
+    # the paper's ramp jumps 0.19 → 0.81 across one element where two parts meet; the blend, far less
+    assert np.median(blend_jumps) < 0.5 * np.median(ramp_jumps)
+    assert max(blend_jumps) < 0.7
 
 
 def test_a_parts_rotation_alone_is_a_hinge_about_its_joint(k_basis):

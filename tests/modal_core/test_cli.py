@@ -50,6 +50,6 @@ def test_smoothness_report_prints_the_table_and_the_bars(tmp_path):
     data = json.loads(rows.read_text())
     assert data["summary"]["clips"] == 4 and len(data["clips"]) == 4
     assert {c["preset"] for c in data["clips"]} == {"wave", "flap"}
-    assert len(data["modes"]) == 2 * (16 + 11)  # every mode of K (16) and S (11) at slider 0.3 and 1
+    assert len(data["modes"]) == 2 * (16 + 16)  # every mode of K and S (3 parts each) at slider 0.3 and 1
     for clip in data["clips"]:  # these letters and presets are smooth (E was 230-480° before)
         assert clip["crease"] < 20 and clip["sharpest_new_bend"] > 5 and clip["articulated"] > 2
