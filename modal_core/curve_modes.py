@@ -21,7 +21,7 @@ import numpy as np
 
 from .basis import BasisOptions, ModalBasis, compute_basis
 from .outline import Outline
-from .subdivide import ELEMENT_FRACTION, element_size, resolution_after, subdivide_to_length
+from .subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .timeline import key_units
 
 SMOOTHING = 5.0  # Gaussian σ along the contour, in mesh element sizes
@@ -42,24 +42,38 @@ def local_affine_fit(points: np.ndarray, sigma: float) -> np.ndarray:
     w /= w.sum(axis=1, keepdims=True)
     centre = w @ points  # (n, 2) each window's weighted mean
     x = points[None, :, :] - centre[:, None, :]  # (i, j, 2)
-    cov = np.einsum("ij,ija,ijb->iab", w, x, x)
-    vals, vecs = np.linalg.eigh(cov)
-    inv_vals = np.where(vals > FLAT * vals[:, -1:], 1.0 / np.maximum(vals, 1e-300), 0.0)
-    cov_pinv = np.einsum("iak,ik,ibk->iab", vecs, inv_vals, vecs)
+    cov_pinv = np.linalg.pinv(np.einsum("ij,ija,ijb->iab", w, x, x), rcond=FLAT, hermitian=True)
     slope = w[..., None] * np.einsum("iab,ijb->ija", cov_pinv, x)  # the fitted gradient's weights
     return w + np.einsum("ia,ija->ij", points - centre, slope)
 
 
-def contour_derivatives(points: np.ndarray, field: np.ndarray, smooth: np.ndarray):
-    """d(field)/ds at each point of a closed polyline, from behind and from ahead (first-order,
-    one-sided) and, where `smooth`, one shared central (second-order) derivative for both sides."""
-    step = np.linalg.norm(np.roll(points, -1, axis=0) - points, axis=1)[:, None, None]
-    behind_step = np.roll(step, 1, axis=0)
-    ahead = (np.roll(field, -1, axis=0) - field) / step
-    behind = (field - np.roll(field, 1, axis=0)) / behind_step
-    central = (behind * step + ahead * behind_step) / (step + behind_step)
-    smooth = smooth[:, None, None]
-    return np.where(smooth, central, behind), np.where(smooth, central, ahead)
+def handle_displacements(points: np.ndarray, field: np.ndarray, smooth: np.ndarray, left: np.ndarray,
+                         right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How each point's left and right handles move, for a field (n, 2, m) on the on-curve
+    points of a closed contour: h' − co' = (I + G)(h − co), G the field's gradient there.
+
+    At a smooth point G is the one 2 × 2 map that carries both chords to the point's neighbours
+    onto their displacement differences (exact for an affine field, and consistent with how both
+    adjacent cubics' ends move, however tightly the contour turns there); on a straight run the
+    chords are parallel and G is fixed along them alone. Both handles take the same G, so they
+    stay on one line through the point. At a corner each handle takes its own segment's
+    one-sided difference, so a straight segment stays straight.
+    """
+    ahead_chord, behind_chord = np.roll(points, -1, axis=0) - points, points - np.roll(points, 1, axis=0)
+    ahead_diff, behind_diff = np.roll(field, -1, axis=0) - field, field - np.roll(field, 1, axis=0)
+    chords = np.stack([behind_chord, ahead_chord], axis=2)  # (n, 2, 2): columns are the two chords
+    diffs = np.stack([behind_diff, ahead_diff], axis=2)  # (n, 2, 2, m)
+    # G = diffs · chords⁺ (pseudo-inverse: parallel chords fix G along their line only)
+    gradient = np.einsum("iakm,ikb->iabm", diffs, np.linalg.pinv(chords, rcond=FLAT))
+    out = []
+    for handle, chord, diff in ((left, behind_chord, behind_diff), (right, ahead_chord, ahead_diff)):
+        offset = handle - points
+        # a corner's handle: its segment's difference, scaled by how far along the chord the handle reaches
+        reach = np.einsum("id,id->i", offset, chord) / np.maximum(np.einsum("id,id->i", chord, chord), 1e-300)
+        one_sided = reach[:, None, None] * diff
+        shared = np.einsum("iabm,ib->iam", gradient, offset)
+        out.append(field + np.where(smooth[:, None, None], shared, one_sided))
+    return out[0], out[1]
 
 
 def bezier_displacements(basis: ModalBasis, outline: Outline, smoothing: float = SMOOTHING):
@@ -69,10 +83,7 @@ def bezier_displacements(basis: ModalBasis, outline: Outline, smoothing: float =
     out = []
     for contour, (co, left, right) in zip(outline.contours, outline.to_bezier_points()):
         d = np.einsum("ij,jdm->idm", local_affine_fit(co, sigma), basis.at_source_points(co))  # (n, 2, n_modes)
-        behind, ahead = contour_derivatives(co, d, ~corner_points(contour))
-        reach_left = np.linalg.norm(left - co, axis=1)[:, None, None]
-        reach_right = np.linalg.norm(right - co, axis=1)[:, None, None]
-        out.append((d, d - reach_left * behind, d + reach_right * ahead))
+        out.append((d, *handle_displacements(co, d, ~corner_points(contour), left, right)))
     return out
 
 
@@ -82,7 +93,6 @@ SAMPLE_SPACING = 0.5  # canvas px between samples of the exact curve, for measur
 
 def segment_samples(contour: np.ndarray, max_spacing: float) -> np.ndarray:
     """Samples per segment of a contour (n, 4, 2) that keep them at most `max_spacing` apart."""
-    from .subdivide import control_polygon_length
     return np.maximum(1, np.ceil(control_polygon_length(contour) / max_spacing)).astype(int)
 
 
@@ -127,7 +137,6 @@ class ModalCurve:
     outline: Outline  # the subdivided outline, source units
     displacements: list  # per contour (co, handle_left, handle_right), each (n, 2, n_modes), per px of α
     key_units: np.ndarray  # (n_modes,) px of α that a shape key holds (its slider at 1)
-    resolution: int  # Blender's samples per segment that draw `outline` as finely as the source
 
     def control_points(self, alpha) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per contour (co, handle_left, handle_right) with the modes at α (px), source units."""
@@ -140,37 +149,42 @@ class ModalCurve:
         keys hold them) draw at each α of `alphas` (T, n_modes), read densely."""
         frames = [Outline.from_bezier_points(self.control_points(a), self.outline.fill_rule)
                   for a in np.atleast_2d(alphas)]
-        return read_curves(self.outline, frames, self.basis.transform.to_canvas)[1]
+        return drawn_frames(self.outline, frames, self.basis.transform.to_canvas)
 
     def drawn_rest(self):
         """The rest curve's samples in canvas px and its corners, for `metrics.smoothness`."""
-        return read_curves(self.outline, [], self.basis.transform.to_canvas)[0]
+        return drawn_rest(self.outline, self.basis.transform.to_canvas)
 
 
-def read_curves(rest: Outline, frames: list[Outline], to_canvas):
-    """The rest outline and frames of it (same topology, source units) read densely for
-    `metrics.smoothness`: the rest's samples and corners, and per contour (T, n_samples, 2) — the
-    same curve parameters in every frame, at most SAMPLE_SPACING canvas px apart at rest."""
+def _sample_counts(rest: Outline, to_canvas) -> list[np.ndarray]:
+    return [segment_samples(to_canvas(c), SAMPLE_SPACING) for c in rest.contours]
+
+
+def drawn_rest(rest: Outline, to_canvas):
+    """An outline (source units) read densely for `metrics.smoothness`: its samples, at most
+    SAMPLE_SPACING canvas px apart, and its corners."""
     from .metrics.smoothness import DrawnRest
-    counts = [segment_samples(to_canvas(c), SAMPLE_SPACING) for c in rest.contours]
-    still = DrawnRest([to_canvas(sample_contour(c, n)) for c, n in zip(rest.contours, counts)],
-                      sample_corners(rest, counts), rest.fill_rule)
-    moving = [np.stack([to_canvas(sample_contour(f.contours[k], n)) for f in frames]) if frames else None
-              for k, n in enumerate(counts)]
-    return still, moving
+    counts = _sample_counts(rest, to_canvas)
+    return DrawnRest([to_canvas(sample_contour(c, n)) for c, n in zip(rest.contours, counts)],
+                     sample_corners(rest, counts), rest.fill_rule)
 
 
-def modal_curve(outline: Outline, letter: str | None = None, resolution: int = 12,
-                options: BasisOptions = BasisOptions(), basis: ModalBasis | None = None) -> ModalCurve:
+def drawn_frames(rest: Outline, frames: list[Outline], to_canvas) -> list[np.ndarray]:
+    """Frames of `rest` (the same topology) read at the curve parameters `drawn_rest` reads it
+    at: per contour (T, n_samples, 2) in canvas px."""
+    counts = _sample_counts(rest, to_canvas)
+    return [np.stack([to_canvas(sample_contour(f.contours[k], n)) for f in frames]) for k, n in enumerate(counts)]
+
+
+def modal_curve(outline: Outline, letter: str | None = None, options: BasisOptions = BasisOptions(),
+                basis: ModalBasis | None = None) -> ModalCurve:
     """The basis of `outline` (source units) carried onto its subdivided Bézier outline.
 
     Every segment ends at most ELEMENT_FRACTION of a mesh element long, so the modes bend it;
-    `resolution` is the source's samples per segment (Blender's resolution_u), and the result's
-    draws the subdivided outline no coarser.
+    each mode's key unit makes its slider at 1 move its farthest outline point KEY_REACH.
     """
     basis = basis if basis is not None else compute_basis(outline, letter, options)
     fine = subdivide_to_length(outline, ELEMENT_FRACTION * element_size(basis.mesh) / basis.transform.scale)
     displacements = bezier_displacements(basis, fine)
     reach = np.concatenate([np.linalg.norm(co, axis=1) for co, _, _ in displacements]).max(axis=0)
-    return ModalCurve(basis, fine, displacements, key_units(reach * basis.transform.scale),
-                      resolution_after(outline, fine, resolution))
+    return ModalCurve(basis, fine, displacements, key_units(reach * basis.transform.scale))

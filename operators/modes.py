@@ -89,7 +89,7 @@ class MKT_OT_compute_modes(bpy.types.Operator):
             outline = text_outline(text, letter, context.evaluated_depsgraph_get())
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                curve = modal_curve(outline, letter, text.data.resolution_u)
+                curve = modal_curve(outline, letter)
             # Fewer samples per (shorter, subdivided) segment keep the drawing as fine as the text's
             # and a frame change cheap.
             resolutions = {setting: resolution_after(outline, curve.outline, getattr(text.data, setting))

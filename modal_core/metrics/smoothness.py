@@ -4,12 +4,15 @@ Measured on the curve as Blender draws it (`modal_core.curve_modes.ModalCurve.dr
 contour, closed polylines of samples in canvas px (the 192 px glyph), the same samples in every
 frame, and a flag on every sample that is a corner of the rest outline (a tangent break there).
 
-- Crease E (degrees per frame): the tangent-rotation field (deformed minus rest edge directions)
-  along each run of the outline between rest corners, minus its local-linear trend over a
-  Gaussian window of CREASE_WINDOW px of arc length; E is the total variation of what is left,
-  summed over the outline. A rigid or affine motion turns tangents smoothly along the outline, so
-  it scores (about) 0; a smooth whole-letter bend a few degrees; 1 px lumps and notches, which
-  turn the tangent back and forth within a few px, tens of degrees each.
+- Crease E (degrees per frame): along each run of the outline between rest corners, the
+  tangent-rotation field (each deformed edge's direction against the direction the locally
+  best affine map of the motion gives it, least squares over a Gaussian window of
+  CREASE_WINDOW px of arc length) minus its local-linear trend over the same window: the part
+  that goes back and forth within CREASE_WINDOW px. E is its total variation, summed over the
+  outline. A rigid or affine motion is its own best affine map, so it scores 0 however tightly
+  the outline turns; a smooth whole-letter bend turns slowly along the outline, a few degrees;
+  1 px lumps and notches, which turn the tangent back and forth within a few px, tens of
+  degrees each.
 - New inflections (per frame): sign changes of curvature, among samples bent tighter than a radius
   of INFLECTION_RADIUS of the glyph's height, beyond those the rest outline has (per run).
 - Sharpest new bend (px): the smallest radius of curvature the motion adds anywhere,
@@ -25,7 +28,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import shapely
 
-from ..outline import GLYPH_HEIGHT
+from ..outline import GLYPH_HEIGHT, Outline, filled_region
 
 CREASE_WINDOW = 24.0  # px of arc length: what turns back within this is a lump or a crease
 PAIR_SPACING = 2.0  # px between the samples that stroke widths are read at
@@ -34,6 +37,7 @@ INFLECTION_RADIUS = 0.25  # of the glyph height: gentler curvature is a straight
 PAIR_FACING = -0.8  # cosine between two samples' normals across a stroke
 PAIR_ALONG_NORMAL = 0.9  # cosine between the chord across the stroke and the normal
 MAX_STROKE = 0.4  # of the glyph height: wider pairs span a counter, not a stroke
+FLAT = 1e-3  # a window direction spread below this share of the widest is a straight run's normal
 STROKE_SPREAD = 1.5  # pairs wider than this many times the median pair are not across a stroke
 
 
@@ -72,22 +76,28 @@ def _wrap(angle):
     return (angle + np.pi) % (2 * np.pi) - np.pi
 
 
-def _local_linear(s: np.ndarray, periodic_length: float | None, sigma: float) -> np.ndarray:
-    """The local-linear smoother (m, m) over positions s: row i fits a + b·(s − s_i) with Gaussian
-    weights and keeps a, so a field linear in s passes unchanged."""
+def _window(s: np.ndarray, periodic_length: float | None, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian weights (m, m) over positions s along a run, each row summing to 1, and the
+    local-linear smoother over them: row i fits a + b·(s − s_i) and keeps a, so a field linear in
+    s passes unchanged."""
     ds = s[None, :] - s[:, None]
     if periodic_length is not None:
         ds = (ds + periodic_length / 2) % periodic_length - periodic_length / 2
     w = np.exp(-0.5 * (ds / sigma) ** 2)
-    s0, s1, s2 = w.sum(1, keepdims=True), (w * ds).sum(1, keepdims=True), (w * ds ** 2).sum(1, keepdims=True)
-    return w * (s2 - ds * s1) / np.maximum(s0 * s2 - s1 ** 2, 1e-300)
+    w /= w.sum(axis=1, keepdims=True)
+    s1, s2 = (w * ds).sum(1, keepdims=True), (w * ds ** 2).sum(1, keepdims=True)
+    return w, w * (s2 - ds * s1) / np.maximum(s2 - s1 ** 2, 1e-300)
 
 
 @dataclass
 class _Run:
     edges: np.ndarray  # edge indices i (i → i+1) of the contour, in order
     periodic: bool  # a contour with no corner: one run all the way round
-    trend: np.ndarray  # local-linear smoother over the edges' arc length
+    window: np.ndarray  # (m, m) Gaussian weights over the edges' arc length, rows summing to 1
+    trend: np.ndarray  # (m, m) the local-linear smoother over the same window
+    midpoints: np.ndarray  # (m, 2) the rest edges' midpoints
+    spread_pinv: np.ndarray  # (m, 2, 2) pseudo-inverse of each window's covariance of them
+    edge_vectors: np.ndarray  # (m, 2) the rest edges
     rest_curvature: np.ndarray  # signed, at the run's interior samples (between consecutive edges)
     rest_inflections: int
 
@@ -106,13 +116,39 @@ def _runs(points: np.ndarray, corners: np.ndarray) -> list[_Run]:
         edges = [np.arange(a, b) % n for a, b in zip(starts, ends)]
         periodic = False
     runs = []
+    midpoints = (points + np.roll(points, -1, axis=0)) / 2
     for e in edges:
         s = np.unwrap(mid[e], period=length.sum()) if not periodic else mid[e]
-        trend = _local_linear(s, length.sum() if periodic else None, sigma)
+        window, trend = _window(s, length.sum() if periodic else None, sigma)
+        _, spread = _moments(window, midpoints[e])
         curvature = _curvature(points[None], e, periodic)
         floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
-        runs.append(_Run(e, periodic, trend, curvature[0], int(_sign_changes(curvature, floor, periodic)[0])))
+        runs.append(_Run(e, periodic, window, trend, midpoints[e], np.linalg.pinv(spread, rcond=FLAT, hermitian=True),
+                         (np.roll(points, -1, axis=0) - points)[e], curvature[0],
+                         int(_sign_changes(curvature, floor, periodic)[0])))
     return runs
+
+
+def _moments(window: np.ndarray, p: np.ndarray, q: np.ndarray | None = None):
+    """Each window's weighted means and covariance E[(q − q̄)(p − p̄)ᵀ] (q = p by default);
+    p (m, 2), q (..., m, 2). Matrix products, so BLAS does the work."""
+    q = p if q is None else q
+    p_bar = window @ p
+    q_bar = window @ q
+    outer = (q[..., :, :, None] * p[:, None, :]).reshape(*q.shape[:-1], 4)
+    second = (window @ outer).reshape(*q_bar.shape, 2)
+    return q_bar, second - q_bar[..., :, None] * p_bar[:, None, :]
+
+
+def _crease_angles(run: _Run, moved: np.ndarray) -> np.ndarray:
+    """(T, m): each deformed edge's direction against the direction the window's best affine map
+    (rest midpoints → deformed midpoints) gives the rest edge."""
+    midpoints = (moved + np.roll(moved, -1, axis=-2)) / 2
+    _, cross = _moments(run.window, run.midpoints, midpoints[:, run.edges])
+    affine = np.einsum("tiab,ibc->tiac", cross, run.spread_pinv)
+    predicted = np.einsum("tiab,ib->tia", affine, run.edge_vectors)
+    edges = (np.roll(moved, -1, axis=-2) - moved)[:, run.edges]
+    return _wrap(np.arctan2(edges[..., 1], edges[..., 0]) - np.arctan2(predicted[..., 1], predicted[..., 0]))
 
 
 def _curvature(frames: np.ndarray, edges: np.ndarray, periodic: bool) -> np.ndarray:
@@ -186,7 +222,7 @@ def stroke_pairs(contours: list[np.ndarray], fill_rule: str = "nonzero") -> np.n
 
 
 def _ink(contours, fill_rule):
-    from ..outline import Outline, filled_region  # the region's exact fill rule, as the mesh is built
+    """The ink of closed polylines by the fill rule, as the mesh's region is built."""
     cubic = [np.stack([c, c + (np.roll(c, -1, axis=0) - c) / 3, c + 2 * (np.roll(c, -1, axis=0) - c) / 3,
                        np.roll(c, -1, axis=0)], axis=1) for c in contours]
     return filled_region(Outline(cubic, fill_rule), pieces_per_segment=1)
@@ -202,9 +238,8 @@ def smoothness(rest: DrawnRest, frames: list[np.ndarray]) -> Smoothness:
     sharpest = 0.0
     floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
     for moved, still, runs in zip(per_contour, rest.contours, rest._runs):
-        turned = _wrap(_edge_angles(moved) - _edge_angles(still)[None])
         for run in runs:
-            field = np.unwrap(turned[:, run.edges], axis=1)
+            field = np.unwrap(_crease_angles(run, moved), axis=1)
             left = field - field @ run.trend.T
             tv = np.abs(np.diff(left, axis=1)).sum(axis=1)
             if run.periodic:

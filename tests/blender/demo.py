@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from modal_core.curve_modes import read_curves
+from modal_core.curve_modes import drawn_frames, drawn_rest
 from modal_core.metrics.smoothness import smoothness
 from modal_core.metrics.smoothness_report import LETTERS
 from modal_core.outline import Outline
@@ -58,6 +58,7 @@ def presets_sheet(bpy, out: Path) -> list[dict]:
         settings.loop_frames, settings.start_frame = MEASURED_FRAMES, 1
         to_canvas = StoredBasis.from_record(settings["basis"]).transform.to_canvas
         rest = evaluated_outline(bpy, obj)
+        still = drawn_rest(rest, to_canvas)
         cells = []
         for preset in PRESETS:
             bpy.ops.mkt.apply_preset(preset=preset)
@@ -65,8 +66,8 @@ def presets_sheet(bpy, out: Path) -> list[dict]:
             for f in range(MEASURED_FRAMES):
                 bpy.context.scene.frame_set(1 + f)
                 frames.append(evaluated_outline(bpy, obj))
-            still, moving = read_curves(rest, frames, to_canvas)
-            measured.append({"letter": letter, "preset": preset, **smoothness(still, moving).to_dict()})
+            measured.append({"letter": letter, "preset": preset,
+                             **smoothness(still, drawn_frames(rest, frames, to_canvas)).to_dict()})
             cells.append((preset, [[to_canvas(ring) for ring in frames[f].flatten(8)] for f in SHEET_FRAMES]))
         rows.append((letter, cells))
     motion_sheet(rows, out / "presets_sheet.png")

@@ -39,7 +39,7 @@ def test_one_shape_key_per_mode_with_readable_names(bpy, font):
     assert [kb.name for kb in blocks[1:]] == [f"K.{m.name}" for m in basis.modes]
     assert "K.upper_arm.rotate" in blocks and "K.whole.bend" in blocks
     units = key_units(obj)
-    reference = modal_curve(blender_outline(text, bpy.context.evaluated_depsgraph_get()), "K", text.data.resolution_u)
+    reference = modal_curve(blender_outline(text, bpy.context.evaluated_depsgraph_get()), "K")
     np.testing.assert_allclose(units, reference.key_units, rtol=1e-9)  # every slider at 1: the same reach
     limits = slider_ranges(units)
     np.testing.assert_allclose([kb.slider_max for kb in blocks[1:]], limits, rtol=1e-6)

@@ -51,5 +51,5 @@ def test_smoothness_report_prints_the_table_and_the_bars(tmp_path):
     assert data["summary"]["clips"] == 4 and len(data["clips"]) == 4
     assert {c["preset"] for c in data["clips"]} == {"wave", "flap"}
     assert len(data["modes"]) == 2 * (16 + 16)  # every mode of K and S (3 parts each) at slider 0.3 and 1
-    for clip in data["clips"]:  # these letters and presets are smooth (E was 230-480° before)
-        assert clip["crease"] < 20 and clip["sharpest_new_bend"] > 5 and clip["articulated"] > 2
+    for clip in data["clips"]:  # these letters and presets are smooth (E was 390-830° before)
+        assert clip["crease"] < 30 and clip["sharpest_new_bend"] > 5 and clip["articulated"] > 2

@@ -39,7 +39,7 @@ def _bumps(rest, profile):
 
 
 def test_rest_and_rigid_motions_score_zero(rest):
-    assert smoothness(rest, _apply(rest, lambda c: c)).crease == 0.0
+    assert smoothness(rest, _apply(rest, lambda c: c)).crease < 1e-6
     ctr, a = _centre(rest), 0.2
     rotation = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
     s = smoothness(rest, _apply(rest, lambda c: (c - ctr) @ rotation.T + ctr + [7.0, -3.0]))
@@ -50,7 +50,7 @@ def test_rest_and_rigid_motions_score_zero(rest):
 def test_affine_motion_scores_near_zero_and_its_width_change_is_the_stretch(rest):
     ctr = _centre(rest)
     s = smoothness(rest, _apply(rest, lambda c: (c - ctr) @ np.array([[1.1, 0.08], [0.0, 1.0]]).T + ctr))
-    assert s.crease < 6.0 and s.new_inflections == 0 and s.sharpest_new_bend > 50
+    assert s.crease < 1e-6 and s.new_inflections == 0 and s.sharpest_new_bend > 50
     assert 0.05 < s.stroke_width_change < 0.12  # 10 % wider across vertical strokes, less elsewhere
 
 
