@@ -24,7 +24,7 @@ from .outline import Outline
 from .subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .timeline import key_units
 
-SMOOTHING = 5.0  # Gaussian σ along the contour, in mesh element sizes
+SMOOTHING = 7.0  # Gaussian σ along the contour, in mesh element sizes (5: mean E 17°, 10: Articulated −16 %)
 FLAT = 1e-3  # a direction whose spread is below this share of the window's is not fitted (a straight run)
 
 

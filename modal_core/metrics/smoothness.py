@@ -97,6 +97,7 @@ class _Run:
     trend: np.ndarray  # (m, m) the local-linear smoother over the same window
     midpoints: np.ndarray  # (m, 2) the rest edges' midpoints
     spread_pinv: np.ndarray  # (m, 2, 2) pseudo-inverse of each window's covariance of them
+    unresolved: np.ndarray  # (m, 2, 2) projector onto the direction a straight window cannot resolve
     edge_vectors: np.ndarray  # (m, 2) the rest edges
     rest_curvature: np.ndarray  # signed, at the run's interior samples (between consecutive edges)
     rest_inflections: int
@@ -121,9 +122,10 @@ def _runs(points: np.ndarray, corners: np.ndarray) -> list[_Run]:
         s = np.unwrap(mid[e], period=length.sum()) if not periodic else mid[e]
         window, trend = _window(s, length.sum() if periodic else None, sigma)
         _, spread = _moments(window, midpoints[e])
+        spread_pinv = np.linalg.pinv(spread, rcond=FLAT, hermitian=True)
         curvature = _curvature(points[None], e, periodic)
         floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
-        runs.append(_Run(e, periodic, window, trend, midpoints[e], np.linalg.pinv(spread, rcond=FLAT, hermitian=True),
+        runs.append(_Run(e, periodic, window, trend, midpoints[e], spread_pinv, np.eye(2) - spread_pinv @ spread,
                          (np.roll(points, -1, axis=0) - points)[e], curvature[0],
                          int(_sign_changes(curvature, floor, periodic)[0])))
     return runs
@@ -145,7 +147,9 @@ def _crease_angles(run: _Run, moved: np.ndarray) -> np.ndarray:
     (rest midpoints → deformed midpoints) gives the rest edge."""
     midpoints = (moved + np.roll(moved, -1, axis=-2)) / 2
     _, cross = _moments(run.window, run.midpoints, midpoints[:, run.edges])
-    affine = np.einsum("tiab,ibc->tiac", cross, run.spread_pinv)
+    # a direction the window cannot resolve (across a straight run) is taken as unchanged, so the
+    # rest shape is its own best map exactly
+    affine = np.einsum("tiab,ibc->tiac", cross, run.spread_pinv) + run.unresolved
     predicted = np.einsum("tiab,ib->tia", affine, run.edge_vectors)
     edges = (np.roll(moved, -1, axis=-2) - moved)[:, run.edges]
     return _wrap(np.arctan2(edges[..., 1], edges[..., 0]) - np.arctan2(predicted[..., 1], predicted[..., 0]))
