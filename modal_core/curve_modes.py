@@ -24,7 +24,7 @@ from .outline import Outline
 from .subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .timeline import key_units
 
-SMOOTHING = 7.0  # Gaussian σ along the contour, in mesh element sizes (5: mean E 17°, 10: Articulated −16 %)
+SMOOTHING = 5.0  # Gaussian σ along the contour, in mesh elements (3: mean E 16° over the bank, 7: 6° but Articulated −12 % and strokes change more)
 FLAT = 1e-3  # a direction whose spread is below this share of the window's is not fitted (a straight run)
 
 
