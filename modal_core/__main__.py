@@ -16,7 +16,7 @@ from .typefaces import default_font
 def _add_glyph_arguments(p: argparse.ArgumentParser):
     p.add_argument("--letter", required=True, help="one character, e.g. K")
     p.add_argument("--font", default=None, help="a .ttf/.otf file (default: the bundled DejaVu Sans)")
-    p.add_argument("--no-orthogonalize", action="store_true", help="ablation: keep modes as solved")
+    p.add_argument("--no-orthogonalize", action="store_true", help="ablation: the optimizer learns the modes' own amplitudes (amplitude map = identity)")
     p.add_argument("--global-only", action="store_true", help="ablation: whole-letter eigenmodes only")
     p.add_argument("--eigenmodes-per-part", type=int, default=2, help="2 (paper) or 4 (ablation)")
 

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from threadpoolctl import threadpool_limits
 
+from .drive import phase_groups
 from .eigen import ZERO_EIGENVALUE, relative_residuals, shift_scale, softest_modes
 from .errors import ModalCoreError
 from .fem import lumped_vertex_mass, rigid_fields, stiffness_matrix
@@ -57,7 +58,7 @@ class ModeInfo:
     kind: str  # move_x, move_y, rotate, bend, flex1, flex2, ...
     layer: str  # "rigid", "whole", "local"
     eigenvalue: float  # NaN for the closed-form rigid modes
-    retained: float  # share of the solved mode's energy left after projection (1 without it)
+    retained: float  # share of the solved mode's energy left after projection off all modes before it
 
 
 @dataclass
@@ -95,14 +96,26 @@ class ModalBasis:
         return self.orthogonal_fields.T @ (m[:, None] * self.orthogonal_fields)
 
     def amplitude_map(self) -> np.ndarray:
-        """R (n_modes, n_modes), upper triangular: `fields` = `orthogonal_fields` @ R, so amplitudes β
-        of the orthogonalized modes are amplitudes R⁻¹β of the solved ones. The optimizer learns
-        in the paper's orthogonal coordinates through it; the identity in the "no
-        orthogonalization" ablation."""
+        """R (n_modes, n_modes), upper triangular: the optimizer's coordinates β are amplitudes of
+        modes orthogonalized (mass-weighted Gram–Schmidt, in order) within each phase group — a
+        part's rigid and own modes; the whole-letter mode alone — and it plays amplitudes R⁻¹β on
+        the solved modes. One phase drives a whole group, so in the drive's linear range the
+        played motion is exactly that of the group's orthogonal modes at β: a step along one
+        coordinate never re-does what an earlier mode of the part already does (the paper's reason
+        to orthogonalize). Across groups the phases differ, and no linear map of amplitudes could
+        keep a per-mode sine drive; there the coordinates are the modes' own. The identity in
+        the "no orthogonalization" ablation."""
+        R = np.eye(self.n_modes)
         if not self.options.orthogonalize:
-            return np.eye(self.n_modes)
-        m = np.repeat(self.vertex_mass, 2)
-        return np.triu(self.orthogonal_fields.T @ (m[:, None] * self.fields))
+            return R
+        dof_mass = np.repeat(self.vertex_mass, 2)
+        group, _ = phase_groups(self.modes)
+        for g in np.unique(group):
+            members = np.flatnonzero(group == g)
+            own = self.fields[:, members]
+            q, _, _ = mass_weighted_gram_schmidt(own, dof_mass)
+            R[np.ix_(members, members)] = np.triu(q.T @ (dof_mass[:, None] * own))
+        return R
 
     def at_points(self, points: np.ndarray) -> np.ndarray:
         """Mode displacements at canvas points: (Q, 2, n_modes)."""

@@ -74,7 +74,11 @@ class Drive:
             phase = (self.phases[self.phase_group[mode]] + np.pi) % (2 * np.pi) - np.pi
             terms.append(f"{_number(a)}*sin({_number(w)}*{since_start}{_signed(phase)})")
         x = "+".join(terms).replace("+-", "-") if terms else "0"
-        return f"{_number(self.a_max * scale)}*(2/(1+exp(-2*({x})))-1)"
+        expression = f"{_number(self.a_max * scale)}*(2/(1+exp(-2*({x})))-1)"
+        if len(expression) > MAX_EXPRESSION:  # Blender would cut it silently and stop the mode
+            raise ValueError(f"mode {mode}'s driver expression is {len(expression)} characters, over Blender's "
+                             f"{MAX_EXPRESSION}; use at most {self.harmonics} harmonics with a start frame under 1e9")
+        return expression
 
 
 EXPRESSION_DIGITS = 10

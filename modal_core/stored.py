@@ -62,6 +62,11 @@ class StoredBasis:
             "amplitude_map": np.ascontiguousarray(self.amplitude_map, float).ravel(),
         }
 
+    @staticmethod
+    def is_current(record) -> bool:
+        """Whether a record (or nothing) was written by this version: older ones lack the key units."""
+        return record is not None and "version" in record and int(record["version"]) == RECORD_VERSION
+
     @classmethod
     def from_record(cls, record) -> "StoredBasis":
         """From `to_record`'s dict or Blender's IDPropertyGroup of it."""

@@ -9,6 +9,7 @@ import bpy
 import numpy as np
 
 from ..modal_core.drive import Drive, phase_groups
+from ..modal_core.stored import StoredBasis
 from ..modal_core.timeline import loop_frames_closed, slider_expressions, slider_values
 
 
@@ -89,8 +90,10 @@ def write_drivers(obj) -> None:
 
 
 def refresh_drivers(obj) -> None:
-    """After a drive setting changes: rewrite the drivers if they are what plays."""
-    if obj.modal_letter.is_modal and obj.data.shape_keys and is_driven(obj):
+    """After a drive setting changes: rewrite the drivers if they are what plays (and the curve's
+    basis is this version's: an older one's sliders meant other sizes, and the operators say so)."""
+    letter = obj.modal_letter
+    if letter.is_modal and obj.data.shape_keys and is_driven(obj) and StoredBasis.is_current(letter.get("basis")):
         write_drivers(obj)
 
 

@@ -6,6 +6,7 @@ import bpy
 
 from ..modal_core.curve_modes import modal_curve
 from ..modal_core.errors import ModalCoreError
+from ..modal_core.stored import StoredBasis
 from ..modal_core.subdivide import resolution_after
 from . import animation
 from .letter import LetterError, make_modal_letter, text_outline, the_letter
@@ -26,6 +27,12 @@ def modal_object(context):
 
 
 NOT_MODAL = "Select a curve made by Compute Modes"
+OUTDATED = ("'{name}' was computed by an older version of this extension (its sliders meant other sizes): "
+            "press Compute Modes again")
+
+
+def has_current_basis(obj) -> bool:
+    return StoredBasis.is_current(obj.modal_letter.get("basis"))
 
 
 class ModalCurveOperator:
@@ -40,7 +47,7 @@ class ModalCurveOperator:
         if obj is None:
             cls.poll_message_set(NOT_MODAL)
             return False
-        for test, message in cls.checks:
+        for test, message in ((has_current_basis, OUTDATED), *cls.checks):
             if not test(obj):
                 cls.poll_message_set(message.format(name=obj.name))
                 return False

@@ -4,8 +4,8 @@ The job is the curve itself: its Basis key's points in the protocol's order (per
 on-curve point, its right handle, the next point's left handle) and, per mode, the displacement its
 shape key holds, divided by the mode's key unit, all in canvas px through the stored basis's
 transform. So the backend's frames, base + Σ α_m Φ_m, are exactly what the shape keys play at the
-same α. The job also carries the basis's amplitude map, so the optimizer learns in the paper's
-orthogonalized coordinates while the drive it returns is over these (solved) modes.
+same α. The job also carries the basis's amplitude map, so the optimizer learns in coordinates
+orthogonal within each part while the drive it returns is over these (solved) modes.
 
 The sculpted base goes on a shape key of its own (`K.sculpted`, value 1, relative to Basis) rather
 than into Basis: the mode keys hold absolute positions (Basis + Φ), so a new Basis would mean
@@ -23,6 +23,7 @@ import numpy as np
 from ..modal_core.drive import HARMONICS, Drive
 from ..modal_core.outline import CanvasTransform
 from ..modal_core.stored import StoredBasis
+from ..modal_core.timeline import A_MAX_LIMIT
 from ..sds_backend import protocol
 from . import animation
 from .letter import BEZIER_ATTRIBUTES
@@ -136,6 +137,9 @@ def _checked_drive(obj, stored: StoredBasis, counts: list[int], job: dict, resul
             job["transform"] != stored.transform.to_dict():
         raise PromptError(f"the job was made from other modes than '{obj.name}''s (recomputed since?): "
                           "run Animate from Prompt again")
+    if settings["a_max"] > A_MAX_LIMIT:
+        raise PromptError(f"the result's a_max of {settings['a_max']:g} px is beyond the {A_MAX_LIMIT:g} px the "
+                          "shape keys' sliders can play; run the job with a_max at most that")
     if settings["harmonics"] != HARMONICS or settings["free_drive"]:
         raise PromptError(f"a drive of {settings['harmonics']} harmonics (free drive: {settings['free_drive']}) "
                           f"cannot play as this extension's {HARMONICS}-harmonic sine drivers")

@@ -40,13 +40,14 @@ class ModalOptimization:
         self.times = torch.arange(s["frames"], dtype=torch.float32) / s["frames"]
         n_modes = len(self.basis)
 
-        # The optimizer's amplitudes are coordinates β in the basis the job's map names (the paper's
-        # orthogonalized one); the modes play R⁻¹β, so a step along one coordinate never re-does
-        # what an earlier mode already does.
+        # The optimizer's amplitudes are coordinates β through the job's map (ModalBasis.amplitude_map:
+        # orthogonal within each phase group); the modes play R⁻¹β.
         self.amplitude_map = torch.tensor(job["basis"].get("amplitude_map", np.eye(n_modes).tolist()),
                                           dtype=torch.float32)
         g = self.generator
-        self.coordinates = (torch.randn(n_modes, s["harmonics"], generator=g) * INITIAL_AMPLITUDE_STD).requires_grad_()
+        # the initial drive is drawn for the modes themselves, so the first frames are the letter
+        initial = torch.randn(n_modes, s["harmonics"], generator=g) * INITIAL_AMPLITUDE_STD
+        self.coordinates = (self.amplitude_map @ initial).requires_grad_()
         self.phases = (torch.rand(len(self.phase_names), generator=g) * 2 * math.pi).requires_grad_()
         self.free_table = None
         if s["free_drive"]:  # ablation: one free coefficient per frame and mode

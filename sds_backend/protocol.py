@@ -14,8 +14,8 @@ cubic segment (on-curve point, its outgoing handle, the next point's incoming ha
 segment ending at the next segment's first point. Coordinates are canvas pixels (y down);
 `transform` maps source units (font or Blender) to canvas: x_c = s·x + tx, y_c = −s·y + ty.
 The basis may carry `amplitude_map` (n_modes × n_modes, upper triangular): the optimizer then
-learns in the coordinates it maps from (the paper's orthogonalized basis) and plays, and
-returns, the modes' own amplitudes R⁻¹β.
+learns coordinates β through it (`ModalBasis.amplitude_map`: orthogonal within each phase group)
+and plays, and returns, the modes' own amplitudes R⁻¹β.
 """
 from __future__ import annotations
 
@@ -125,9 +125,9 @@ def new_job(*, caption: str, letter: str, contours, transform: dict, modes: list
             displacements, point_parts: list[int], part_names: list[str], settings: dict | None = None,
             amplitude_map=None) -> dict:
     """Assemble and check a job. `displacements[m][q]` is mode m's [dx, dy] at control point q.
-    `amplitude_map` (optional, n_modes × n_modes, upper triangular): the optimizer learns amplitudes
-    β in the coordinates it maps from, and plays R⁻¹β on these modes (`ModalBasis.amplitude_map`:
-    the paper's orthogonalized basis); without it, the modes' own amplitudes."""
+    `amplitude_map` (optional, n_modes × n_modes, upper triangular): the optimizer learns
+    coordinates β through it and plays R⁻¹β on these modes (`ModalBasis.amplitude_map`: orthogonal
+    within each phase group); without it, the modes' own amplitudes."""
     job = {
         "protocol": PROTOCOL_VERSION,
         "caption": caption,

@@ -120,7 +120,12 @@ def load_checkpoint(opt: ModalOptimization, path: Path) -> None:
         raise ProtocolError(f"no checkpoint in {str(path.parent)!r} to resume from; use `run` to start the job")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
+        if isinstance(state, dict) and "amplitudes" in state and "coordinates" not in state:
+            raise ProtocolError(f"the checkpoint {str(path)!r} was written by an older backend (before the "
+                                "amplitude map); delete it and `run` the job again")
         opt.load_state_dict(state)
+    except ProtocolError:
+        raise
     except Exception as exc:  # any unreadable or mismatched file: the same advice
         raise ProtocolError(f"the checkpoint {str(path)!r} is corrupt or from another job ({type(exc).__name__}); "
                             "delete it and `run` the job again") from exc

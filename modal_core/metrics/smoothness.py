@@ -241,7 +241,7 @@ def smoothness(rest: DrawnRest, frames: list[np.ndarray]) -> Smoothness:
     inflections = np.zeros(n_frames)
     sharpest = 0.0
     floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
-    for moved, still, runs in zip(per_contour, rest.contours, rest._runs):
+    for moved, runs in zip(per_contour, rest._runs):
         for run in runs:
             field = np.unwrap(_crease_angles(run, moved), axis=1)
             left = field - field @ run.trend.T

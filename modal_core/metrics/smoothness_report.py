@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..basis import BasisOptions
 from ..curve_modes import ModalCurve, modal_curve
 from ..drive import FRAMES_PER_LOOP
 from ..glyph import load_glyphs
@@ -74,14 +73,13 @@ def mode_rows(curve: ModalCurve, rest, face: str, letter: str) -> list[ModeRow]:
     return rows
 
 
-def measure(faces, letters: str = LETTERS, presets=tuple(PRESETS), with_modes: bool = True,
-            options: BasisOptions = BasisOptions()):
+def measure(faces, letters: str = LETTERS, presets=tuple(PRESETS), with_modes: bool = True):
     clips, modes = [], []
     for face in faces:
         for letter, outline in zip(letters, load_glyphs(face.path, letters)):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                curve = modal_curve(outline, letter, options=options)
+                curve = modal_curve(outline, letter)
             rest = curve.drawn_rest()
             clips += [preset_row(curve, rest, face.slug, letter, p) for p in presets]
             if with_modes:
@@ -146,7 +144,6 @@ def main(argv=None) -> int:
     parser.add_argument("--letters", default=LETTERS)
     parser.add_argument("--presets", default=",".join(PRESETS))
     parser.add_argument("--no-modes", action="store_true", help="skip the per-mode table")
-    parser.add_argument("--no-orthogonalize", action="store_true", help="the modes as solved (an ablation)")
     parser.add_argument("--json", help="also write every row here")
     args = parser.parse_args(argv)
     faces = typeface_bank()
@@ -154,8 +151,7 @@ def main(argv=None) -> int:
         wanted = args.faces.split(",")
         faces = [f for f in faces if f.slug in wanted]
     start = time.perf_counter()
-    clips, modes = measure(faces, args.letters, tuple(args.presets.split(",")), not args.no_modes,
-                           BasisOptions(orthogonalize=not args.no_orthogonalize))
+    clips, modes = measure(faces, args.letters, tuple(args.presets.split(",")), not args.no_modes)
     _print_clips(clips)
     if modes:
         _print_modes(modes)

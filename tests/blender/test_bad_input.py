@@ -95,3 +95,27 @@ def test_a_library_override(bpy, tmp_path):
     bpy.context.view_layer.objects.active = text
     assert text.override_library is not None and not bpy.ops.mkt.compute_modes.poll()
     refused(bpy, "'Shared' is a library override; make it local first")
+
+
+def test_a_curve_from_an_older_version_asks_for_compute_modes_again(bpy):
+    """Its shape keys hold the modes at other sizes (before per-mode key units): every operator on
+    the curve is unavailable and says why, editing its drive writes nothing, Show Parts draws
+    nothing, and Compute Modes replaces it."""
+    harness.text_object("K")
+    bpy.ops.mkt.compute_modes()
+    obj = bpy.context.active_object
+    bpy.ops.mkt.apply_preset(preset='wave')
+    expressions = [fc.driver.expression for fc in obj.data.shape_keys.animation_data.drivers]
+    obj.modal_letter["basis"]["version"] = 1
+    del obj.modal_letter["basis"]["key_units"]
+    for op in (bpy.ops.mkt.apply_preset, bpy.ops.mkt.apply_drive, bpy.ops.mkt.bake_drive, bpy.ops.mkt.remove_drive):
+        assert not op.poll()
+        with pytest.raises(RuntimeError, match="older version of this extension.*Compute Modes again"):
+            op()
+    obj.modal_letter.loop_frames = 30  # an edit that would rewrite the drivers: left as they were
+    assert [fc.driver.expression for fc in obj.data.shape_keys.animation_data.drivers] == expressions
+    obj.modal_letter.show_parts = True
+    import sys
+    assert sys.modules[harness.PACKAGE].panels.overlay.parts_geometry(obj) is None
+    assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
+    assert bpy.context.active_object.modal_letter["basis"]["version"] == 2

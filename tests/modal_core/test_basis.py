@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from modal_core.basis import BasisOptions, compute_basis
+from modal_core.drive import phase_groups
 from modal_core.glyph import load_glyph
 from modal_core.interpolate import interpolation_matrix
 from modal_core.typefaces import default_font, typeface_bank
@@ -139,8 +140,15 @@ def test_solved_modes_are_unit_size_but_not_orthogonal_and_the_map_relates_the_t
     np.testing.assert_allclose(np.diag(gram), 1.0)
     assert np.abs(gram - np.eye(k_basis.n_modes)).max() > 0.5
     R = k_basis.amplitude_map()
-    np.testing.assert_allclose(k_basis.orthogonal_fields @ R, k_basis.fields, atol=1e-10)
     np.testing.assert_array_equal(R, np.triu(R))
+    group, _ = phase_groups(k_basis.modes)
+    assert np.all(R[group[:, None] != group[None, :]] == 0)  # no map across phase groups
+    for g in np.unique(group):  # within one: the group's modes = M-orthonormal modes @ R
+        members = np.flatnonzero(group == g)
+        q = k_basis.fields[:, members] @ np.linalg.inv(R[np.ix_(members, members)])
+        m = np.repeat(k_basis.vertex_mass, 2)
+        np.testing.assert_allclose(q.T @ (m[:, None] * q), np.eye(len(members)), atol=1e-9)
+    assert np.linalg.cond(R) < 100
 
 
 def test_global_only_ablation_keeps_the_count_with_whole_letter_modes():
