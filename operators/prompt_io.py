@@ -137,7 +137,7 @@ def _checked_drive(obj, stored: StoredBasis, counts: list[int], job: dict, resul
             job["transform"] != stored.transform.to_dict():
         raise PromptError(f"the job was made from other modes than '{obj.name}''s (recomputed since?): "
                           "run Animate from Prompt again")
-    if settings["a_max"] > A_MAX_LIMIT:
+    if settings["a_max"] > A_MAX_LIMIT * (1 + 1e-6):  # Blender keeps a_max in float32
         raise PromptError(f"the result's a_max of {settings['a_max']:g} px is beyond the {A_MAX_LIMIT:g} px the "
                           "shape keys' sliders can play; run the job with a_max at most that")
     if settings["harmonics"] != HARMONICS or settings["free_drive"]:

@@ -181,6 +181,16 @@ def test_background_mode_blocks_and_the_result_applies_again_after_reopening(bpy
     assert bpy.ops.mkt.apply_prompt_result() == {'FINISHED'}  # ...and the result comes back
     assert_plays_the_backends_frames(bpy, obj, job.job_dir)
 
+    # a result driven beyond what the sliders can play is refused, the curve left as it was
+    job_file = Path(job.job_dir) / protocol.JOB_FILE
+    data = json.loads(job_file.read_text())
+    data["settings"]["a_max"] = 30.0
+    job_file.write_text(json.dumps(data))
+    expressions = [fc.driver.expression for fc in obj.data.shape_keys.animation_data.drivers]
+    with pytest.raises(RuntimeError, match="a_max of 30 px is beyond the 20.7 px"):
+        bpy.ops.mkt.apply_prompt_result()
+    assert [fc.driver.expression for fc in obj.data.shape_keys.animation_data.drivers] == expressions
+
 
 def test_no_backend_python_says_what_to_set(bpy, prefs, tasks, tmp_path):
     obj = modal_letter(bpy)

@@ -135,7 +135,7 @@ def test_cancel_file_stops_at_the_next_step(tiny_pipeline, tmp_path):
     assert state["step"] == 3
 
 
-@pytest.mark.parametrize("orthogonal,worst,mean", [(True, 0.9, 0.95), (False, 0.95, 0.97)])
+@pytest.mark.parametrize("orthogonal,worst,mean", [(True, 0.95, 0.97), (False, 0.95, 0.97)])
 def test_target_prior_recovers_a_known_drive(tmp_path, orthogonal, worst, mean):
     """Gradients flow from pixels to amplitudes and phases: the frames converge to the target's,
     learning in the paper's orthogonalized coordinates or (the ablation) the modes' own."""
@@ -238,3 +238,17 @@ def test_sds_benchmark_reports_time_and_memory():
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["median_s"] > 0 and report["peak_memory_gb"] > 0 and report["frames"] == 4
+
+
+@pytest.mark.parametrize("orthogonal", [True, False])
+def test_the_first_frames_are_the_letter(tmp_path, orthogonal):
+    """The initial drive is drawn for the modes themselves (1 px), whatever the coordinates the
+    optimizer learns in: drawn for the orthogonal coordinates instead, R⁻¹ with the parts' phases
+    threw K's outline 37-67 px (RMS) away at step 0."""
+    job = make_job(tmp_path, "a letter", "K", settings={
+        "basis_options": {"orthogonalize": orthogonal, "global_only": False, "eigenmodes_per_part": 2}})
+    opt = ModalOptimization(job, prior=None)
+    with torch.no_grad():
+        frames = opt.frame_points(opt.source)
+    rms = float(((frames - opt.source[None]) ** 2).sum(-1).mean().sqrt())
+    assert 0.5 < rms < 8.0
