@@ -6,12 +6,11 @@ bend at every element edge and step where neighbouring points take different tri
 mesh carries nothing finer than a few elements, so along each contour the on-curve
 displacements are fitted by a local affine field (weighted least squares over a Gaussian window
 of SMOOTHING elements of arc length): every rigid or affine motion passes exactly, element-scale
-roughness does not. A handle moves by its point's displacement plus the handle's length times
-the displacement's derivative along the contour, one shared (central) derivative at a smooth
-point, so its two handles stay on one line through it and each cubic's tangents agree with how
-its ends move; a one-sided derivative per side at a corner, so a straight segment between two
-corners stays straight under an affine motion. (Handles from any other estimate of the
-gradient disagree with the ends' motion and make every cubic bulge: creases at segment scale.)
+roughness does not. A point's handles move by one 2 × 2 gradient, the map that carries the
+chords to both neighbours onto their displacement differences: a smooth point stays smooth, a
+straight segment stays straight, an affine motion moves the curve exactly, and each cubic's
+tangents agree with how its ends move. (Handles from any other estimate of the gradient
+disagree with the ends' motion and make every cubic bulge: creases at segment scale.)
 """
 from __future__ import annotations
 
@@ -47,17 +46,17 @@ def local_affine_fit(points: np.ndarray, sigma: float) -> np.ndarray:
     return w + np.einsum("ia,ija->ij", points - centre, slope)
 
 
-def handle_displacements(points: np.ndarray, field: np.ndarray, smooth: np.ndarray, left: np.ndarray,
+def handle_displacements(points: np.ndarray, field: np.ndarray, left: np.ndarray,
                          right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """How each point's left and right handles move, for a field (n, 2, m) on the on-curve
-    points of a closed contour: h' − co' = (I + G)(h − co), G the field's gradient there.
+    points of a closed contour: h' − co' = (I + G)(h − co).
 
-    At a smooth point G is the one 2 × 2 map that carries both chords to the point's neighbours
-    onto their displacement differences (exact for an affine field, and consistent with how both
-    adjacent cubics' ends move, however tightly the contour turns there); on a straight run the
-    chords are parallel and G is fixed along them alone. Both handles take the same G, so they
-    stay on one line through the point. At a corner each handle takes its own segment's
-    one-sided difference, so a straight segment stays straight.
+    G is the one 2 × 2 map that carries the chords to the point's two neighbours onto their
+    displacement differences: exact for an affine (so rigid) field, and consistent with how both
+    adjacent cubics' ends move, however tightly the contour turns or breaks there. Both handles
+    take the same G, so at a smooth point they stay on one line through it; a straight segment's
+    handle, a third of its chord, moves by a third of its ends' difference, so it stays straight.
+    On a straight run the chords are parallel and G is fixed along them alone.
     """
     ahead_chord, behind_chord = np.roll(points, -1, axis=0) - points, points - np.roll(points, 1, axis=0)
     ahead_diff, behind_diff = np.roll(field, -1, axis=0) - field, field - np.roll(field, 1, axis=0)
@@ -65,15 +64,7 @@ def handle_displacements(points: np.ndarray, field: np.ndarray, smooth: np.ndarr
     diffs = np.stack([behind_diff, ahead_diff], axis=2)  # (n, 2, 2, m)
     # G = diffs · chords⁺ (pseudo-inverse: parallel chords fix G along their line only)
     gradient = np.einsum("iakm,ikb->iabm", diffs, np.linalg.pinv(chords, rcond=FLAT))
-    out = []
-    for handle, chord, diff in ((left, behind_chord, behind_diff), (right, ahead_chord, ahead_diff)):
-        offset = handle - points
-        # a corner's handle: its segment's difference, scaled by how far along the chord the handle reaches
-        reach = np.einsum("id,id->i", offset, chord) / np.maximum(np.einsum("id,id->i", chord, chord), 1e-300)
-        one_sided = reach[:, None, None] * diff
-        shared = np.einsum("iabm,ib->iam", gradient, offset)
-        out.append(field + np.where(smooth[:, None, None], shared, one_sided))
-    return out[0], out[1]
+    return tuple(field + np.einsum("iabm,ib->iam", gradient, handle - points) for handle in (left, right))
 
 
 def bezier_displacements(basis: ModalBasis, outline: Outline, smoothing: float = SMOOTHING):
@@ -83,7 +74,7 @@ def bezier_displacements(basis: ModalBasis, outline: Outline, smoothing: float =
     out = []
     for contour, (co, left, right) in zip(outline.contours, outline.to_bezier_points()):
         d = np.einsum("ij,jdm->idm", local_affine_fit(co, sigma), basis.at_source_points(co))  # (n, 2, n_modes)
-        out.append((d, *handle_displacements(co, d, ~corner_points(contour), left, right)))
+        out.append((d, *handle_displacements(co, d, left, right)))
     return out
 
 

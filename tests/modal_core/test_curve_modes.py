@@ -1,7 +1,8 @@
 import numpy as np
 
 from modal_core.basis import BasisOptions
-from modal_core.curve_modes import bezier_displacements, corner_points, local_affine_fit, modal_curve
+from modal_core.curve_modes import (bezier_displacements, corner_points, handle_displacements, local_affine_fit,
+                                   modal_curve)
 from modal_core.glyph import load_glyph
 from modal_core.metrics.smoothness import smoothness
 from modal_core.presets import preset_drive
@@ -96,3 +97,16 @@ def test_the_ablation_switch_changes_the_optimizer_map_not_the_played_modes():
     np.testing.assert_array_equal(a.basis.fields, b.basis.fields)
     np.testing.assert_array_equal(b.basis.amplitude_map(), np.eye(b.basis.n_modes))
     assert np.abs(a.basis.amplitude_map() - np.eye(a.basis.n_modes)).max() > 0.5
+
+
+def test_handles_move_exactly_under_any_affine_field_corners_included():
+    """Whatever the handles' directions (curved segments meeting at corners too)."""
+    rng = np.random.default_rng(2)
+    angle = np.sort(rng.uniform(0, 2 * np.pi, 40))
+    points = np.column_stack([np.cos(angle), 0.6 * np.sin(angle)]) * 50
+    left, right = points + rng.normal(0, 3, points.shape), points + rng.normal(0, 3, points.shape)
+    G = np.array([[0.2, -0.7], [0.4, 0.1]])
+    field = (points @ G.T + [3.0, -1.0])[:, :, None]
+    moved_left, moved_right = handle_displacements(points, field, left, right)
+    np.testing.assert_allclose(moved_left[:, :, 0], left @ G.T + [3.0, -1.0], atol=1e-9)
+    np.testing.assert_allclose(moved_right[:, :, 0], right @ G.T + [3.0, -1.0], atol=1e-9)
