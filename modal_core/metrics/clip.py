@@ -220,6 +220,10 @@ def _clip_from_npz(path: Path) -> Clip:
         if key not in fields:
             raise ClipError(f"{path.name!r} has no {key!r} array; a clip .npz holds 'points' [T, N, 2] "
                             "and 'contour_ids' [N]")
+        # np.load hands a member that is no .npy (a raw pickle, say) back as bytes, unexecuted
+        if not (isinstance(fields[key], np.ndarray) and fields[key].dtype.kind in "iuf"):
+            raise ClipError(f"{path.name!r} is not a readable .npz (its {key!r} member is not a numeric "
+                            "array); write the clip with Clip.save or numpy.savez")
     meta = {k: fields[k].item() for k in META_FIELDS if k in fields}
     return Clip(fields["points"], fields["contour_ids"], **meta)
 

@@ -232,5 +232,21 @@ def test_bad_tables_are_clear_errors(tmp_path):
         load_clip(tmp_path / "bad.npz")
     with pytest.raises(ClipError, match="no length"):
         motion_metrics(Clip(np.ones((4, 6, 2)), np.zeros(6, int)))
+
+
+@pytest.mark.parametrize("member", ["points", "contour_ids"])
+def test_an_npz_with_a_raw_pickle_member_is_not_readable_and_is_not_run(tmp_path, member):
+    import pickle
+    import zipfile
+    path = tmp_path / "pickled.npz"
+    np.savez(path, points=np.zeros((5, 6, 2)), contour_ids=np.zeros(6, int))
+    with zipfile.ZipFile(path) as source:
+        kept = {name: source.read(name) for name in source.namelist() if not name.startswith(member)}
+    with zipfile.ZipFile(path, "w") as target:
+        for name, data in kept.items():
+            target.writestr(name, data)
+        target.writestr(member, pickle.dumps(["not", "an", "array"]))  # no .npy: np.load returns bytes
+    with pytest.raises(ClipError, match=f"not a readable .npz \\(its '{member}' member"):
+        load_clip(path)
     with pytest.raises(ClipError, match="every frame must log the same points"):
         Clip.from_frames([[REST[:10]], [REST[:10], REST[10:]]])
