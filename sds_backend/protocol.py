@@ -211,10 +211,37 @@ def _check_amplitude_map(matrix, n_modes: int) -> None:
                             "(ModalBasis.amplitude_map); recompute the modes")
 
 
+def temporary_beside(path: Path, suffix: str = ".tmp") -> Path:
+    """A fresh temporary path beside `path` for a write-then-rename: whatever lies there (a stale
+    file, or a link planted to leave the job folder) is removed first, so nothing is written
+    through a link; the rename then replaces `path` itself, link or file, never its target."""
+    tmp = Path(path).with_name(Path(path).name + suffix)
+    if tmp.is_symlink() or tmp.exists():
+        tmp.unlink()
+    return tmp
+
+
+def open_for_append(path: Path):
+    """Open a job file to append to, replacing a link at its place by a file of its own."""
+    path = Path(path)
+    if path.is_symlink():
+        path.unlink()
+    return os.fdopen(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644), "a")
+
+
+def inside_job_folder(path: Path) -> Path:
+    """`path`, refused if it is a link that leads out of its job folder."""
+    path = Path(path)
+    if path.is_symlink() and Path(os.path.realpath(path)).parent != Path(os.path.realpath(path.parent)):
+        raise ProtocolError(f"{str(path)!r} is a link out of its job folder; remove it (the backend reads and "
+                            "writes only the folder's own files)")
+    return path
+
+
 def write_json_atomic(path: Path, data) -> None:
     """Write to a temporary file and rename: a reader never sees half a file."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = temporary_beside(path)
     tmp.write_text(json.dumps(data))
     os.replace(tmp, path)
 
@@ -228,6 +255,7 @@ def write_job(job_dir, job: dict) -> Path:
 
 
 def _read_json(path: Path, missing: str):
+    inside_job_folder(path)
     if not path.is_file():
         raise ProtocolError(f"no {path.name} in {str(path.parent)!r}; {missing}")
     try:

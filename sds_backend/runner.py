@@ -36,7 +36,7 @@ class EventLog:
         self.stream.write(line + "\n")
         self.stream.flush()
         if self.path.parent.is_dir():
-            with self.path.open("a") as f:
+            with protocol.open_for_append(self.path) as f:
                 f.write(line + "\n")
 
 
@@ -104,19 +104,19 @@ def write_preview(opt: ModalOptimization, path: Path) -> None:
         small = torch.nn.functional.interpolate(ink[:, None], size=(80, 80), mode="area")[:, 0]
     strip = (255 * (1 - small.clamp(0, 1))).to(torch.uint8).permute(1, 0, 2).reshape(80, -1).numpy()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
+    tmp = protocol.temporary_beside(path, ".tmp.png")
     Image.fromarray(np.ascontiguousarray(strip)).save(tmp)
     os.replace(tmp, path)
 
 
 def save_checkpoint(opt: ModalOptimization, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = protocol.temporary_beside(path)
     torch.save(opt.state_dict(), tmp)
     os.replace(tmp, path)
 
 
 def load_checkpoint(opt: ModalOptimization, path: Path) -> None:
-    if not path.is_file():
+    if not protocol.inside_job_folder(path).is_file():
         raise ProtocolError(f"no checkpoint in {str(path.parent)!r} to resume from; use `run` to start the job")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)

@@ -252,3 +252,29 @@ def test_the_first_frames_are_the_letter(tmp_path, orthogonal):
         frames = opt.frame_points(opt.source)
     rms = float(((frames - opt.source[None]) ** 2).sum(-1).mean().sqrt())
     assert 0.5 < rms < 8.0
+
+
+def test_links_planted_in_a_job_folder_are_replaced_never_written_through(tiny_pipeline, tmp_path):
+    """Links at the events, checkpoint and result files (and their temporaries) that lead out of
+    the folder: the job runs, every one becomes a file of the folder's own, the outside is untouched;
+    a job.json that is a link out of the folder is refused."""
+    job_dir, outside = tmp_path / "job", tmp_path / "outside"
+    outside.mkdir()
+    make_job(job_dir, "a letter kicking a ball", "K", settings=tiny_settings(tiny_pipeline, steps=4))
+    names = [protocol.EVENTS_FILE, protocol.CHECKPOINT_FILE, protocol.RESULT_FILE,
+             protocol.CHECKPOINT_FILE + ".tmp", protocol.RESULT_FILE + ".tmp"]
+    for name in names:
+        (outside / name).write_text("keep me")
+        (job_dir / name).symlink_to(outside / name)
+    assert run(job_dir)[0] == EXIT_DONE
+    for name in names:
+        assert (outside / name).read_text() == "keep me", name
+    for name in names[:3]:
+        assert (job_dir / name).is_file() and not (job_dir / name).is_symlink(), name
+    assert protocol.read_result(job_dir, protocol.read_job(job_dir))["steps_done"] == 4
+
+    (outside / protocol.JOB_FILE).write_text((job_dir / protocol.JOB_FILE).read_text())
+    (job_dir / protocol.JOB_FILE).unlink()
+    (job_dir / protocol.JOB_FILE).symlink_to(outside / protocol.JOB_FILE)
+    with pytest.raises(protocol.ProtocolError, match="link out of its job folder"):
+        protocol.read_job(job_dir)
