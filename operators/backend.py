@@ -21,6 +21,8 @@ import sys
 import threading
 from pathlib import Path
 
+from ..sds_backend import protocol
+
 EXTENSION_ROOT = Path(__file__).resolve().parents[1]
 BOOTSTRAP = ("import runpy, sys; sys.path.insert(0, sys.argv.pop(1)); "
              "runpy.run_module('sds_backend', run_name='__main__', alter_sys=True)")
@@ -64,7 +66,8 @@ class ChildProcess:
         self.argv = argv
         self.lines: queue.SimpleQueue = queue.SimpleQueue()
         try:
-            with open(log_path, "wb") as log:  # stderr: tracebacks and library chatter, kept on disk
+            # stderr: tracebacks and library chatter, kept on disk (a new file, never through a link)
+            with protocol.open_fresh(log_path, "wb") as log:
                 self.process = subprocess.Popen(
                     argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=log, env=clean_environment(),
                     text=True, encoding="utf-8", errors="replace", creationflags=WINDOWS_FLAGS)

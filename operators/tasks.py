@@ -140,7 +140,7 @@ class PromptJob:
             return
         if self.status == RUNNING:
             # The protocol's cancel file works on every platform: a checkpoint, then exit, at the next step.
-            (self.job_dir / protocol.CANCEL_FILE).touch()
+            protocol.open_fresh(self.job_dir / protocol.CANCEL_FILE).close()
         else:
             self.process.stop()  # still loading the model: there is nothing to checkpoint yet
         self.status, self.message = CANCELLING, "Cancelling at the next step"

@@ -221,6 +221,16 @@ def temporary_beside(path: Path, suffix: str = ".tmp") -> Path:
     return tmp
 
 
+def open_fresh(path: Path, mode: str = "wb"):
+    """Open a new file at `path` for writing, replacing whatever lies there (a link planted to leave
+    the job folder included) instead of writing through it."""
+    path = Path(path)
+    if path.is_symlink() or path.exists():
+        path.unlink()
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+    return os.fdopen(os.open(path, flags, 0o644), mode)
+
+
 def open_for_append(path: Path):
     """Open a job file to append to, replacing a link at its place by a file of its own."""
     path = Path(path)

@@ -74,3 +74,16 @@ def test_result_validation_checks_shapes_and_names(job):
                               ("frames", frames[:3], "16 frames")]:
         with pytest.raises(ProtocolError, match=match):
             protocol.validate_result({**good, key: value}, job)
+
+
+def test_fresh_and_appended_job_files_replace_links_instead_of_writing_through(tmp_path):
+    outside = tmp_path / "outside.txt"
+    outside.write_text("keep me")
+    for name, opener in (("backend.log", lambda p: protocol.open_fresh(p, "wb")),
+                         ("cancel", lambda p: protocol.open_fresh(p, "wb")),
+                         ("events.jsonl", protocol.open_for_append)):
+        link = tmp_path / name
+        link.symlink_to(outside)
+        with opener(link) as f:
+            f.write(b"new" if "b" in f.mode else "new")
+        assert outside.read_text() == "keep me" and not link.is_symlink() and link.read_text() == "new"
