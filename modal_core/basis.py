@@ -6,8 +6,8 @@ softest bend, a part's own softest bends, each smooth because it is an energy mi
 what the sliders, presets and drivers play. `orthogonal_fields` are the paper's: each projected
 off all modes before it. A projected mode keeps only its residue (1–40 % of it), which is stiff
 and sits in the joint bands and at free tips, so played at unit size it shows lumps and notches;
-the optimizer still learns in those orthogonal coordinates (`amplitude_map`), and what it learns
-is played on the solved modes.
+the optimizer learns in coordinates orthogonal within each part (`amplitude_map`), and what it
+learns is played on the solved modes.
 
 Modes live on the coarse mesh's degrees of freedom ([x0, y0, x1, y1, ...], canvas px) and are
 carried to any outline points by `ModalBasis.at_points`. The lumped mass has unit total, so an
@@ -213,10 +213,11 @@ def _first_independent_eigenmodes(infos, per_part: int):
 def _rigid_modes(vertices, vertex_mass, weights) -> np.ndarray:
     """Per part: x, y, and rotation about the part's joint, times its blend weight (a partition of unity).
 
-    The paper turns a part about its centroid; about its joint (the weighted centroid of the band
-    where it blends into its neighbours) spans the same three fields with x and y, so the basis
-    reaches exactly what it did, but the rotation alone swings the part like a hinge instead of
-    shearing the joint by the lever arm from the centroid (lumps and pinches at every junction).
+    The paper turns a part about its centroid; with x and y, a turn about its joint (the weighted
+    centroid of the band where it blends into its neighbours) spans the same three fields, but
+    alone it swings the part like a hinge instead of shearing the joint by the lever arm from the
+    centroid (lumps and pinches at every junction). A part with joints at both ends turns about a
+    point between them.
     """
     cols = []
     for w in weights:

@@ -19,12 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .basis import BasisOptions, ModalBasis, compute_basis
+from .interpolate import FLAT, spread_pinv, windowed_moments
 from .outline import Outline
 from .subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .timeline import key_units
 
 SMOOTHING = 5.0  # Gaussian σ along the contour, in mesh elements (3: mean E 16° over the bank, 7: 6° but Articulated −12 % and strokes change more)
-FLAT = 1e-3  # a direction whose spread is below this share of the window's is not fitted (a straight run)
 
 
 def local_affine_fit(points: np.ndarray, sigma: float) -> np.ndarray:
@@ -39,11 +39,10 @@ def local_affine_fit(points: np.ndarray, sigma: float) -> np.ndarray:
     share = (step + np.roll(step, 1)) / 2
     w = np.exp(-0.5 * (gap / sigma) ** 2) * share[None, :]
     w /= w.sum(axis=1, keepdims=True)
-    centre = w @ points  # (n, 2) each window's weighted mean
-    x = points[None, :, :] - centre[:, None, :]  # (i, j, 2)
-    cov_pinv = np.linalg.pinv(np.einsum("ij,ija,ijb->iab", w, x, x), rcond=FLAT, hermitian=True)
-    slope = w[..., None] * np.einsum("iab,ijb->ija", cov_pinv, x)  # the fitted gradient's weights
-    return w + np.einsum("ia,ija->ij", points - centre, slope)
+    centre, cov = windowed_moments(w, points)
+    # S_ij = w_ij (1 + a_i · (p_j − c_i)) with a_i = C_i⁺ (p_i − c_i): the fit evaluated at p_i
+    a = np.einsum("iab,ib->ia", spread_pinv(cov), points - centre)
+    return w * (1.0 + a @ points.T - np.einsum("ia,ia->i", a, centre)[:, None])
 
 
 def handle_displacements(points: np.ndarray, field: np.ndarray, left: np.ndarray,
@@ -63,7 +62,7 @@ def handle_displacements(points: np.ndarray, field: np.ndarray, left: np.ndarray
     chords = np.stack([behind_chord, ahead_chord], axis=2)  # (n, 2, 2): columns are the two chords
     diffs = np.stack([behind_diff, ahead_diff], axis=2)  # (n, 2, 2, m)
     # G = diffs · chords⁺ (pseudo-inverse: parallel chords fix G along their line only)
-    gradient = np.einsum("iakm,ikb->iabm", diffs, np.linalg.pinv(chords, rcond=FLAT))
+    gradient = np.einsum("iakm,ikb->iabm", diffs, np.linalg.pinv(chords, rcond=FLAT))  # FLAT: as a window's
     return tuple(field + np.einsum("iabm,ib->iam", gradient, handle - points) for handle in (left, right))
 
 

@@ -66,14 +66,19 @@ def scalar_laplacian(vertices: np.ndarray, triangles: np.ndarray) -> sp.csr_matr
     return sp.csr_matrix((Le.ravel(), (rows, cols)), shape=(len(vertices),) * 2)
 
 
+def lumped_vertex_area(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Each vertex's third of every adjacent triangle's area (px²)."""
+    _, area = shape_function_gradients(vertices, triangles)
+    return np.bincount(triangles.ravel(), weights=np.repeat(area / 3.0, 3), minlength=len(vertices))
+
+
 def lumped_vertex_mass(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Each vertex gets a third of every adjacent triangle's area, scaled to unit total mass.
+    """The lumped vertex areas scaled to unit total mass.
 
     Unit total mass makes ‖φ‖_M the mass-weighted RMS displacement, so an M-orthonormal mode
     is also a unit-RMS mode.
     """
-    _, area = shape_function_gradients(vertices, triangles)
-    mass = np.bincount(triangles.ravel(), weights=np.repeat(area / 3.0, 3), minlength=len(vertices))
+    mass = lumped_vertex_area(vertices, triangles)
     return mass / mass.sum()
 
 

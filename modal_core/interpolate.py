@@ -11,6 +11,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 CANDIDATE_TRIANGLES = 12
+FLAT = 1e-3  # a direction spread less than this share of the widest is not fitted (across a straight run)
 
 
 def _point_segment_distance(p, a, b):
@@ -58,3 +59,19 @@ def interpolation_matrix(vertices: np.ndarray, triangles: np.ndarray, points: np
     weights = (blend[..., None] * lam).reshape(len(points), -1)
     rows = np.repeat(np.arange(len(points)), 3 * k)
     return sp.csr_matrix((weights.ravel(), (rows, triangles[cand].ravel())), shape=(len(points), len(vertices)))
+
+
+def windowed_moments(window: np.ndarray, p: np.ndarray, q: np.ndarray | None = None):
+    """Per row of `window` (m, m; rows summing to 1): the weighted mean of q and the covariance
+    E[(q − q̄)(p − p̄)ᵀ] (q = p by default); p (m, 2), q (..., m, 2). Matrix products only."""
+    q = p if q is None else q
+    p_bar = window @ p
+    q_bar = window @ q
+    outer = (q[..., :, :, None] * p[:, None, :]).reshape(*q.shape[:-1], 4)
+    second = (window @ outer).reshape(*q_bar.shape, 2)
+    return q_bar, second - q_bar[..., :, None] * p_bar[:, None, :]
+
+
+def spread_pinv(cov: np.ndarray) -> np.ndarray:
+    """Pseudo-inverses of 2 × 2 covariances (..., 2, 2), dropping directions flatter than FLAT."""
+    return np.linalg.pinv(cov, rcond=FLAT, hermitian=True)

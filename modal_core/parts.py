@@ -20,7 +20,7 @@ from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
 from .errors import ModalCoreError
-from .fem import lumped_vertex_mass, scalar_laplacian, shape_function_gradients
+from .fem import lumped_vertex_area, scalar_laplacian
 from .medial_axis import MedialAxis, medial_axis
 from .mesh import Mesh
 
@@ -161,8 +161,7 @@ def blend_weights(mesh: Mesh, labels: np.ndarray, bands: list[float], glyph_heig
     # the heat kernel of time nτ, σ² = 2nτ
     sigma = np.mean(bands) * glyph_height / 2.563
     tau = sigma ** 2 / (2 * DIFFUSION_STEPS)
-    area = shape_function_gradients(mesh.vertices, mesh.triangles)[1].sum()
-    mass = sp.diags(area * lumped_vertex_mass(mesh.vertices, mesh.triangles))  # px², as L is per px⁰
+    mass = sp.diags(lumped_vertex_area(mesh.vertices, mesh.triangles))  # px², as L is per px⁰
     step = splu((mass + tau * scalar_laplacian(mesh.vertices, mesh.triangles)).tocsc())
     weights = hard.T
     for _ in range(DIFFUSION_STEPS):

@@ -28,16 +28,17 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import shapely
 
+from ..interpolate import spread_pinv, windowed_moments
 from ..outline import GLYPH_HEIGHT, Outline, filled_region
 
 CREASE_WINDOW = 24.0  # px of arc length: what turns back within this is a lump or a crease
 PAIR_SPACING = 2.0  # px between the samples that stroke widths are read at
 CURVATURE_SCALE = 1.5  # px: curvature is the turning over ±this much arc length
 INFLECTION_RADIUS = 0.25  # of the glyph height: gentler curvature is a straight run for inflections
+INFLECTION_FLOOR = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)  # px⁻¹
 PAIR_FACING = -0.8  # cosine between two samples' normals across a stroke
 PAIR_ALONG_NORMAL = 0.9  # cosine between the chord across the stroke and the normal
 MAX_STROKE = 0.4  # of the glyph height: wider pairs span a counter, not a stroke
-FLAT = 1e-3  # a window direction spread below this share of the widest is a straight run's normal
 STROKE_SPREAD = 1.5  # pairs wider than this many times the median pair are not across a stroke
 
 
@@ -121,32 +122,20 @@ def _runs(points: np.ndarray, corners: np.ndarray) -> list[_Run]:
     for e in edges:
         s = np.unwrap(mid[e], period=length.sum()) if not periodic else mid[e]
         window, trend = _window(s, length.sum() if periodic else None, sigma)
-        _, spread = _moments(window, midpoints[e])
-        spread_pinv = np.linalg.pinv(spread, rcond=FLAT, hermitian=True)
+        _, spread = windowed_moments(window, midpoints[e])
+        inverse = spread_pinv(spread)
         curvature = _curvature(points[None], e, periodic)
-        floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
-        runs.append(_Run(e, periodic, window, trend, midpoints[e], spread_pinv, np.eye(2) - spread_pinv @ spread,
+        runs.append(_Run(e, periodic, window, trend, midpoints[e], inverse, np.eye(2) - inverse @ spread,
                          (np.roll(points, -1, axis=0) - points)[e], curvature[0],
-                         int(_sign_changes(curvature, floor, periodic)[0])))
+                         int(_sign_changes(curvature, INFLECTION_FLOOR, periodic)[0])))
     return runs
-
-
-def _moments(window: np.ndarray, p: np.ndarray, q: np.ndarray | None = None):
-    """Each window's weighted means and covariance E[(q − q̄)(p − p̄)ᵀ] (q = p by default);
-    p (m, 2), q (..., m, 2). Matrix products, so BLAS does the work."""
-    q = p if q is None else q
-    p_bar = window @ p
-    q_bar = window @ q
-    outer = (q[..., :, :, None] * p[:, None, :]).reshape(*q.shape[:-1], 4)
-    second = (window @ outer).reshape(*q_bar.shape, 2)
-    return q_bar, second - q_bar[..., :, None] * p_bar[:, None, :]
 
 
 def _crease_angles(run: _Run, moved: np.ndarray) -> np.ndarray:
     """(T, m): each deformed edge's direction against the direction the window's best affine map
     (rest midpoints → deformed midpoints) gives the rest edge."""
     midpoints = (moved + np.roll(moved, -1, axis=-2)) / 2
-    _, cross = _moments(run.window, run.midpoints, midpoints[:, run.edges])
+    _, cross = windowed_moments(run.window, run.midpoints, midpoints[:, run.edges])
     # a direction the window cannot resolve (across a straight run) is taken as unchanged, so the
     # rest shape is its own best map exactly
     affine = np.einsum("tiab,ibc->tiac", cross, run.spread_pinv) + run.unresolved
@@ -240,7 +229,6 @@ def smoothness(rest: DrawnRest, frames: list[np.ndarray]) -> Smoothness:
     crease = np.zeros(n_frames)
     inflections = np.zeros(n_frames)
     sharpest = 0.0
-    floor = 1.0 / (INFLECTION_RADIUS * GLYPH_HEIGHT)
     for moved, runs in zip(per_contour, rest._runs):
         for run in runs:
             field = np.unwrap(_crease_angles(run, moved), axis=1)
@@ -252,7 +240,7 @@ def smoothness(rest: DrawnRest, frames: list[np.ndarray]) -> Smoothness:
             k = _curvature(moved, run.edges, run.periodic)
             if k.shape[1]:
                 sharpest = max(sharpest, float((np.abs(k) - np.abs(run.rest_curvature)[None]).max()))
-            inflections += np.maximum(_sign_changes(k, floor, run.periodic) - run.rest_inflections, 0)
+            inflections += np.maximum(_sign_changes(k, INFLECTION_FLOOR, run.periodic) - run.rest_inflections, 0)
     width_change = 0.0
     if len(rest._pairs):
         i, j = rest._pairs.T

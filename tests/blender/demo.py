@@ -25,24 +25,14 @@ from PIL import Image
 from modal_core.curve_modes import drawn_frames, drawn_rest
 from modal_core.metrics.smoothness import smoothness
 from modal_core.metrics.smoothness_report import LETTERS
-from modal_core.outline import Outline
 from modal_core.presets import PRESETS
 from modal_core.stored import StoredBasis
 from tests.blender import harness
+from tests.blender.predict import blender_outline
 
 STRIP_FRAMES = 8
 SHEET_FRAMES = (0, 4, 8, 12)  # of a 16-frame loop
 MEASURED_FRAMES = 16
-
-
-def evaluated_outline(bpy, obj) -> Outline:
-    """The outline Blender evaluates for the curve now (shape keys and drivers applied)."""
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    evaluated = obj.evaluated_get(depsgraph)
-    splines = [[np.array([getattr(p, attr)[:2] for p in s.bezier_points]) for attr in ("co", "handle_left", "handle_right")]
-               for s in evaluated.to_curve(depsgraph, apply_modifiers=True).splines]
-    evaluated.to_curve_clear()
-    return Outline.from_bezier_points(splines, fill_rule="evenodd")
 
 
 def presets_sheet(bpy, out: Path) -> list[dict]:
@@ -57,7 +47,7 @@ def presets_sheet(bpy, out: Path) -> list[dict]:
         settings = obj.modal_letter
         settings.loop_frames, settings.start_frame = MEASURED_FRAMES, 1
         to_canvas = StoredBasis.from_record(settings["basis"]).transform.to_canvas
-        rest = evaluated_outline(bpy, obj)
+        rest = blender_outline(obj, bpy.context.evaluated_depsgraph_get())
         still = drawn_rest(rest, to_canvas)
         cells = []
         for preset in PRESETS:
@@ -65,7 +55,7 @@ def presets_sheet(bpy, out: Path) -> list[dict]:
             frames = []
             for f in range(MEASURED_FRAMES):
                 bpy.context.scene.frame_set(1 + f)
-                frames.append(evaluated_outline(bpy, obj))
+                frames.append(blender_outline(obj, bpy.context.evaluated_depsgraph_get()))
             measured.append({"letter": letter, "preset": preset,
                              **smoothness(still, drawn_frames(rest, frames, to_canvas)).to_dict()})
             cells.append((preset, [[to_canvas(ring) for ring in frames[f].flatten(8)] for f in SHEET_FRAMES]))

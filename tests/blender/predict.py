@@ -11,11 +11,12 @@ from modal_core.stored import StoredBasis
 FONTS = {"builtin": None, "liberation_serif": "modal_core/fonts/liberation_serif/LiberationSerif-Regular.ttf"}
 
 
-def blender_outline(text, depsgraph) -> Outline:
-    """The text's outline read straight from Blender (the same `to_curve` a designer's file gives)."""
-    evaluated = text.evaluated_get(depsgraph)
+def blender_outline(obj, depsgraph) -> Outline:
+    """The outline Blender draws for a text or curve object now (shape keys and drivers applied),
+    read straight from `to_curve` as a designer's file gives it."""
+    evaluated = obj.evaluated_get(depsgraph)
     splines = []
-    for spline in evaluated.to_curve(depsgraph).splines:
+    for spline in evaluated.to_curve(depsgraph, apply_modifiers=True).splines:
         splines.append([np.array([getattr(p, attr)[:2] for p in spline.bezier_points])
                         for attr in ("co", "handle_left", "handle_right")])
     evaluated.to_curve_clear()
