@@ -19,7 +19,11 @@ frame, and a flag on every sample that is a corner of the rest outline (a tangen
   1 / max(|κ| − |κ_rest|); a crease or notch makes it a few px.
 - Stroke width change: each outline sample is paired at rest with the sample straight across the
   stroke (opposite normals, the chord inside the ink, no wider than STROKE_SPREAD times the
-  median such chord, so not across a junction); the largest |width / rest width − 1|.
+  median such chord, so not across a junction). Its width in a frame is its distance to the
+  opposite side there, the polyline within SIDE_REACH rest widths of its partner: what the eye
+  reads as the stroke's thickness. (The chord between the two samples is not: a stroke sheared
+  along itself by γ keeps its width while that chord grows by √(1 + γ²) − 1, 41 % at 45°.)
+  The largest |width / rest width − 1|.
 """
 from __future__ import annotations
 
@@ -40,6 +44,7 @@ PAIR_FACING = -0.8  # cosine between two samples' normals across a stroke
 PAIR_ALONG_NORMAL = 0.9  # cosine between the chord across the stroke and the normal
 MAX_STROKE = 0.4  # of the glyph height: wider pairs span a counter, not a stroke
 STROKE_SPREAD = 1.5  # pairs wider than this many times the median pair are not across a stroke
+SIDE_REACH = 1.0  # rest widths along the opposite side that a stroke's width is read over (shear up to 45°)
 
 
 @dataclass(frozen=True)
@@ -64,7 +69,11 @@ class DrawnRest:
 
     def __post_init__(self):
         self._runs = [_runs(c, k) for c, k in zip(self.contours, self.corners)]
-        self._pairs = stroke_pairs(self.contours, self.fill_rule)
+        pairs = stroke_pairs(self.contours, self.fill_rule)
+        sides = opposite_sides(self.contours, self.corners, pairs)
+        widths = stroke_widths(np.vstack(self.contours)[None], pairs, sides)[0]
+        read = np.isfinite(widths) & (widths > 0)
+        self._pairs, self._sides, self._rest_widths = pairs[read], sides[read], widths[read]
 
 
 def _edge_angles(points: np.ndarray) -> np.ndarray:
@@ -214,6 +223,53 @@ def stroke_pairs(contours: list[np.ndarray], fill_rule: str = "nonzero") -> np.n
     return index[np.column_stack([i[stroke], j[stroke]])]
 
 
+def opposite_sides(contours: list[np.ndarray], corners: list[np.ndarray], pairs: np.ndarray) -> np.ndarray:
+    """(P, K) indices into the concatenated samples: for each pair (i, j), the samples of j's
+    contour within SIDE_REACH rest widths of arc length either side of j, in order along it, and
+    not past a rest corner (past one the outline is the stroke's end, not its side)."""
+    if not len(pairs):
+        return np.zeros((0, 1), int)
+    points = np.vstack(contours)
+    sizes = np.array([len(c) for c in contours])
+    start = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    size = np.repeat(sizes, sizes)
+    # which run between corners each sample is on (a corner starts its run)
+    run, first = [], 0
+    for k in corners:
+        label = np.cumsum(k)  # samples before the first corner close the last run
+        run.append(first + np.where(label == 0, k.sum(), label))
+        first += k.sum() + 1
+    run = np.concatenate(run)
+    spacing = np.median(np.linalg.norm(np.diff(contours[0], axis=0), axis=1))
+    i, j = pairs.T
+    reach = SIDE_REACH * np.linalg.norm(points[i] - points[j], axis=1) / spacing  # samples either side
+    k = 2 * int(np.ceil(reach.max() * spacing / PAIR_SPACING)) + 1  # the polyline's vertices, ~PAIR_SPACING apart
+    offset = np.rint(np.linspace(-1, 1, k)[None, :] * reach[:, None]).astype(int)
+    sides = start[j][:, None] + ((j - start[j])[:, None] + offset) % size[j][:, None]
+    centre = k // 2
+    for step in (1, -1):  # outward from j, a sample on another run takes its inner neighbour's place
+        for c in range(centre + step, k if step > 0 else -1, step):
+            off_run = run[sides[:, c]] != run[j]
+            sides[off_run, c] = sides[off_run, c - step]
+    return sides
+
+
+def stroke_widths(points: np.ndarray, pairs: np.ndarray, sides: np.ndarray) -> np.ndarray:
+    """(T, P): each pair's first sample's distance to the polyline of its opposite side, per frame
+    of `points` (T, n, 2), the concatenated samples; NaN where the nearest point is an end of that
+    side (the sample faces past it: the stroke's end or a corner has slid across)."""
+    p = points[:, pairs[:, 0]][:, :, None]  # (T, P, 1, 2)
+    a, b = points[:, sides[:, :-1]], points[:, sides[:, 1:]]  # (T, P, K-1, 2): the side's segments
+    ab = b - a
+    t = np.clip(np.einsum("tpkd,tpkd->tpk", p - a, ab) / np.maximum(np.einsum("tpkd,tpkd->tpk", ab, ab), 1e-300), 0, 1)
+    foot = a + t[..., None] * ab
+    distance = np.linalg.norm(foot - p, axis=-1)
+    nearest = np.take_along_axis(foot, distance.argmin(axis=-1)[..., None, None], axis=2)[:, :, 0]
+    width = distance.min(axis=-1)
+    at_end = [np.linalg.norm(nearest - points[:, sides[:, e]], axis=-1) < 1e-9 for e in (0, -1)]
+    return np.where(at_end[0] | at_end[1], np.nan, width)
+
+
 def _ink(contours, fill_rule):
     """The ink of closed polylines by the fill rule, as the mesh's region is built."""
     cubic = [np.stack([c, c + (np.roll(c, -1, axis=0) - c) / 3, c + 2 * (np.roll(c, -1, axis=0) - c) / 3,
@@ -243,11 +299,7 @@ def smoothness(rest: DrawnRest, frames: list[np.ndarray]) -> Smoothness:
             inflections += np.maximum(_sign_changes(k, INFLECTION_FLOOR, run.periodic) - run.rest_inflections, 0)
     width_change = 0.0
     if len(rest._pairs):
-        i, j = rest._pairs.T
-        points = np.concatenate(per_contour, axis=1)
-        still = np.vstack(rest.contours)
-        w0 = np.linalg.norm(still[i] - still[j], axis=1)
-        w = np.linalg.norm(points[:, i] - points[:, j], axis=-1)
-        width_change = float(np.abs(w / w0[None] - 1).max())
+        w = stroke_widths(np.concatenate(per_contour, axis=1), rest._pairs, rest._sides)
+        width_change = float(np.nan_to_num(np.nanmax(np.abs(w / rest._rest_widths[None] - 1), initial=0.0)))
     return Smoothness(float(crease.mean()), float(crease.max()), float(inflections.mean()),
                       1.0 / sharpest if sharpest > 0 else float("inf"), width_change)

@@ -4,7 +4,7 @@ import pytest
 
 from modal_core.curve_modes import modal_curve
 from modal_core.glyph import load_glyph
-from modal_core.metrics.smoothness import smoothness
+from modal_core.metrics.smoothness import DrawnRest, smoothness
 from modal_core.typefaces import default_font
 
 
@@ -89,3 +89,27 @@ def test_a_pinch_shows_as_stroke_width_change(rest):
         out[:, 0] = ctr[0] + (c[:, 0] - ctr[0]) * (1 - 0.4 * upper)
         return out
     assert smoothness(rest, _apply(rest, pinch)).stroke_width_change > 0.25
+
+
+def _bar(width=20.0, height=150.0, spacing=0.5):
+    """A vertical bar's outline, samples `spacing` px apart, its four corners flagged."""
+    corners = np.array([[0, 0], [width, 0], [width, height], [0, height]], float)
+    points, flags = [], []
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        n = int(np.linalg.norm(b - a) / spacing)
+        points.append(a + (b - a) * (np.arange(n) / n)[:, None])
+        flags.append(np.r_[True, np.zeros(n - 1, bool)])
+    return DrawnRest([np.vstack(points)], [np.concatenate(flags)])
+
+
+def test_a_stroke_sheared_along_itself_keeps_its_width_and_a_pinch_does_not():
+    bar = _bar()
+    # y += 0.6 x: the bar slides along itself across its width; the chord between two paired
+    # samples grows by √(1 + 0.36) − 1 = 17 %, the bar stays 20 px thick
+    sheared = smoothness(bar, _apply(bar, lambda c: c + np.column_stack([0 * c[:, 0], 0.6 * c[:, 0]])))
+    assert sheared.stroke_width_change < 0.01
+
+    def waist(c):  # squeeze the middle to 70 % of its width
+        squeeze = 1 - 0.3 * np.exp(-0.5 * ((c[:, 1] - 75) / 20) ** 2)
+        return np.column_stack([10 + (c[:, 0] - 10) * squeeze, c[:, 1]])
+    assert abs(smoothness(bar, _apply(bar, waist)).stroke_width_change - 0.3) < 0.02
