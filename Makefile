@@ -1,24 +1,28 @@
 # The two commands: `make demo` (the main job) and `make test` (the whole suite).
 # Both set themselves up on a machine with only Python 3.11 and the package registries.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
-VENV := .venv
+# The Blender the suite runs on: 4.5 LTS in .venv (and `make demo`); `make test` then runs the
+# Blender tests again on 5.0 in a venv of their own. Each version's bpy pin: requirements-blender-*.
+BLENDER ?= 4.5
+VENV := $(if $(filter 4.5,$(BLENDER)),.venv,.venv-blender-$(BLENDER))
 PY := $(VENV)/bin/python
-REQUIREMENTS := requirements-core.txt requirements-backend.txt requirements-dev.txt
+REQUIREMENTS := requirements-core.txt requirements-backend.txt requirements-test.txt requirements-blender-$(BLENDER).txt
 
 # The extension: Blender's own tool (inside the bpy wheel) builds one zip per platform into
 # build/, from the wheels that `wheels/.fetched` downloads for Blender's Pythons.
-BLENDER_EXT := $(VENV)/lib/python3.11/site-packages/bpy/4.5/scripts/addons_core/bl_pkg/cli/blender_ext.py
+# Its folder is named after the Blender version (bpy/4.5/, bpy/5.0/): whichever bpy is installed.
+BLENDER_EXT = $(firstword $(wildcard $(VENV)/lib/python3.11/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py))
 FETCH := $(PY) -m pip download --quiet --only-binary=:all: --no-deps --dest wheels
 # The modal_core pins the extension bundles (numpy is Blender's own, in every version).
 COMPILED_PINS = $(shell grep -E '^(scipy|shapely|triangle)==' requirements-core.txt)
 PURE_PINS = $(shell grep -E '^(fonttools|threadpoolctl)==' requirements-core.txt)
 
-.PHONY: demo test bench extension clean
+.PHONY: demo test test-blender bench gpu-check extension clean
 
 $(VENV)/.installed: $(REQUIREMENTS)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements-dev.txt
+	$(PY) -m pip install --quiet -r requirements-blender-$(BLENDER).txt
 	touch $@
 
 # Blender 4.2-5.0 run Python 3.11, Blender 5.1+ Python 3.13; a platform's tags are listed
@@ -54,10 +58,20 @@ demo: extension
 
 test: $(VENV)/.installed
 	$(PY) -m pytest tests -q
+	$(if $(filter 4.5,$(BLENDER)),$(MAKE) --no-print-directory test-blender BLENDER=5.0)
+
+# The Blender integration tests alone, on BLENDER (`make test-blender BLENDER=5.0`).
+test-blender: $(VENV)/.installed
+	$(PY) -m pytest tests/blender -q
 
 bench: extension
 	$(PY) -m modal_core.bench
 	$(PY) -m tests.blender.bench
+
+# A GPU day in one command: the raster and full-size SDS benchmarks (and, with MODEL=folder, a 50-step
+# real-weights job) in one table beside their goals; without CUDA the same code on the CPU, smaller.
+gpu-check: $(VENV)/.installed
+	$(PY) -m sds_backend.bench gpu-check $(if $(MODEL),--model $(MODEL))
 
 clean:
 	rm -rf $(VENV) out build wheels .pytest_cache .hypothesis

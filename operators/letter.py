@@ -129,7 +129,8 @@ def _add_mode_keys(obj, letter: str, curve: ModalCurve, rest: np.ndarray) -> Non
     obj.shape_key_add(name=BASIS_KEY, from_mix=False)
     for m, (mode, limit) in enumerate(zip(curve.basis.modes, slider_ranges(curve.key_units))):
         kb = obj.shape_key_add(name=f"{letter}.{mode.name}", from_mix=False)
-        kb.slider_min, kb.slider_max = -limit, limit
+        # at rest every slider is 0 (Blender 5.0 adds a key at value 1, 4.5 at 0)
+        kb.slider_min, kb.slider_max, kb.value = -limit, limit, 0.0
         shifted = rest.copy()
         shifted[:, :2] += moved[:, :, m]
         for i, attr in enumerate(BEZIER_ATTRIBUTES):

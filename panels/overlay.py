@@ -10,6 +10,7 @@ import numpy as np
 from gpu_extras.batch import batch_for_shader
 
 from ..modal_core.stored import StoredBasis
+from .sidebar import missing_keys
 
 OPACITY = 0.55
 _handle = None
@@ -19,7 +20,7 @@ def parts_geometry(obj):
     """World positions (N, 3), RGBA colours (N, 4) and triangles (T, 3) of the parts overlay, with
     the modes at their current slider values; None when the object shows no parts."""
     letter = obj.modal_letter
-    if obj.type != 'CURVE' or not (letter.show_parts and letter.is_modal) or obj.data.shape_keys is None \
+    if obj.type != 'CURVE' or not (letter.show_parts and letter.is_modal) or missing_keys(obj) \
             or not StoredBasis.is_current(letter.get("basis")):
         return None
     stored, colours, triangles = _static_geometry(obj)

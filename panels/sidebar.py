@@ -8,10 +8,11 @@ from ..operators import animation, tasks
 from ..operators.modes import modal_object
 
 # Blender's colour-tag icons nearest to modal_core.parts.PART_COLOURS, in the same order, so a
-# part's label matches its colour in the Show Parts overlay.
-PART_ICONS = ('SEQUENCE_COLOR_01', 'SEQUENCE_COLOR_04', 'SEQUENCE_COLOR_05', 'SEQUENCE_COLOR_02',
-              'SEQUENCE_COLOR_06', 'SEQUENCE_COLOR_05', 'SEQUENCE_COLOR_07', 'SEQUENCE_COLOR_08')
-WHOLE_ICON = 'SEQUENCE_COLOR_09'
+# part's label matches its colour in the Show Parts overlay. Blender 4.4 renamed them from
+# SEQUENCE_COLOR_nn to STRIP_COLOR_nn (an unknown icon name makes the whole panel fail to draw).
+_COLOUR_TAG = "STRIP_COLOR_{:02d}" if bpy.app.version >= (4, 4, 0) else "SEQUENCE_COLOR_{:02d}"
+PART_ICONS = tuple(_COLOUR_TAG.format(tag) for tag in (1, 4, 5, 2, 6, 5, 7, 8))
+WHOLE_ICON = _COLOUR_TAG.format(9)
 
 
 class _Sidebar:
@@ -26,6 +27,21 @@ class _ModalSubpanel(_Sidebar):
     @classmethod
     def poll(cls, context):
         return modal_object(context) is not None
+
+
+def missing_keys(obj) -> list[str]:
+    """The shape keys of the curve's modes that are gone (deleted or renamed by hand)."""
+    blocks = obj.data.shape_keys.key_blocks if obj.data.shape_keys else {}
+    return [mode.key for mode in obj.modal_letter.modes if mode.key not in blocks]
+
+
+class _IntactSubpanel(_ModalSubpanel):
+    """Shows the mode sliders or the drive: only while every mode still has its shape key."""
+
+    @classmethod
+    def poll(cls, context):
+        obj = modal_object(context)
+        return obj is not None and not missing_keys(obj)
 
 
 def _part_groups(letter):
@@ -51,9 +67,13 @@ class MKT_PT_letter(_Sidebar, bpy.types.Panel):
         col.label(text=f"{letter.letter}: {len(letter.modes)} modes, {len(letter.parts)} parts", icon='CURVE_DATA')
         if letter.source:
             col.label(text=f"from '{letter.source.name}'", icon='FONT_DATA')
+        missing = missing_keys(obj)
+        if missing:
+            wrapped_label(layout, f"{len(missing)} of its {len(letter.modes)} shape keys are gone (deleted or "
+                                  "renamed): press Compute Modes again", icon='ERROR')
 
 
-class MKT_PT_modes(_ModalSubpanel, bpy.types.Panel):
+class MKT_PT_modes(_IntactSubpanel, bpy.types.Panel):
     bl_label = "Modes"
 
     def draw(self, context):
@@ -71,7 +91,7 @@ class MKT_PT_modes(_ModalSubpanel, bpy.types.Panel):
                 col.prop(blocks[mode.key], "value", text=mode.kind.replace("_", " "), slider=True)
 
 
-class MKT_PT_drive(_ModalSubpanel, bpy.types.Panel):
+class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
     bl_label = "Drive"
 
     def draw(self, context):
@@ -102,7 +122,7 @@ class MKT_PT_drive(_ModalSubpanel, bpy.types.Panel):
                      "Playing: sine drivers" if driven else "Still: sliders are free", icon='INFO')
 
 
-class MKT_PT_drive_amplitudes(_ModalSubpanel, bpy.types.Panel):
+class MKT_PT_drive_amplitudes(_IntactSubpanel, bpy.types.Panel):
     bl_label = "Amplitudes and Phases"
     bl_parent_id = "MKT_PT_drive"
     bl_options = {'DEFAULT_CLOSED'}

@@ -19,7 +19,10 @@ READER = textwrap.dedent("""
     bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
     obj = bpy.data.objects["Text Modes"]
     key = obj.data.shape_keys
-    letter = obj["modal_letter"]  # the extension is not installed here: plain ID properties
+    # the extension is not installed here: plain ID properties (Blender 5.0 keeps what bpy.props
+    # registered apart from the custom properties `obj[...]` reads)
+    stored_here = obj.bl_system_properties_get() if hasattr(obj, "bl_system_properties_get") else obj
+    letter = stored_here["modal_letter"]
     stored = StoredBasis.from_record(letter["basis"])
     values = {}
     for frame in json.loads(sys.argv[2]):

@@ -81,5 +81,7 @@ def test_cycles_renders_the_ink_where_the_letter_is(bpy, framed, tmp_path):
 
 def test_eevee_renders_it_too(bpy, framed, tmp_path):
     # EEVEE compiles its shaders through software EGL here: about 45 s on two cores, EGL warnings first.
-    ink = render(bpy, tmp_path / "eevee.png", engine='BLENDER_EEVEE_NEXT')
+    engines = bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items.keys()
+    # EEVEE Next took back EEVEE's engine id in Blender 5.0
+    ink = render(bpy, tmp_path / "eevee.png", engine='BLENDER_EEVEE_NEXT' if 'BLENDER_EEVEE_NEXT' in engines else 'BLENDER_EEVEE')
     assert iou(ink, expected_ink(bpy, framed)) > 0.8
