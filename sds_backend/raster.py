@@ -296,25 +296,32 @@ def _winding_integral(pieces: torch.Tensor, height: int, width: int) -> torch.Te
     starts, ends = pieces[:, :, 0].reshape(-1, 2), pieces[:, :, 1].reshape(-1, 2)
 
     starts, ends, owner = _split_at_integer_lines(starts, ends, axis=1, upper=height)
-    # Pieces above or below the canvas touch no pixel. Row `height` stays: a piece lying on the
-    # canvas's bottom line borders the last row (see `on_row_line`).
-    row = torch.floor(0.5 * (starts[:, 1] + ends[:, 1]).detach())
-    kept = torch.nonzero((row >= 0) & (row <= height)).squeeze(1)  # one host sync, not one per tensor
-    starts, ends, frame, row = starts[kept], ends[kept], frame[owner[kept]], row[kept]
-
-    starts, ends, owner = _split_at_integer_lines(starts, ends, axis=0, upper=width)
-    frame, row = frame[owner], row[owner]
+    # No piece crosses a row line now, so the row that contains it is the floor of its smaller y,
+    # an exact value. (The floor of its midpoint is not: in float32 a piece from one float step
+    # short of a line to the line has a midpoint that rounds onto the line, i.e. into the next row.)
     # A piece lying on a pixel line borders two cells. Its contribution has the same value seen from
     # either, but each side gives a different one-sided derivative; count it half in each, so its
     # gradient is their mean (what central differences measure) instead of vanishing when the side
     # it was assigned to is empty. Fonts put whole edges on pixel lines (`canvas_transform` sets the
-    # baseline and cap height on whole pixels).
-    s, e = starts.detach(), ends.detach()
-    on_row_line = (s[:, 1] == e[:, 1]) & (s[:, 1] == torch.floor(s[:, 1]))
-    on_col_line = (s[:, 0] == e[:, 0]) & (s[:, 0] == torch.floor(s[:, 0]))
+    # baseline and cap height on whole pixels). Whether a piece lies on a row line is decided here,
+    # before the column split: there a nearly level piece's column crossing can round onto the row
+    # line, and that sliver belongs to its own row only.
+    y0, y1 = starts[:, 1].detach(), ends[:, 1].detach()
+    row = torch.floor(torch.minimum(y0, y1))
+    on_row_line = (y0 == y1) & (y0 == row)
+    # Pieces above or below the canvas touch no pixel. Row `height` stays: a piece lying on the
+    # canvas's bottom line borders the last row.
+    kept = torch.nonzero((row >= 0) & (row <= height)).squeeze(1)  # one host sync, not one per tensor
+    starts, ends, frame, row, on_row_line = (
+        starts[kept], ends[kept], frame[owner[kept]], row[kept], on_row_line[kept])
+
+    starts, ends, owner = _split_at_integer_lines(starts, ends, axis=0, upper=width)
+    frame, row, on_row_line = frame[owner], row[owner], on_row_line[owner]
+    x0, x1 = starts[:, 0].detach(), ends[:, 0].detach()
+    col = torch.floor(torch.minimum(x0, x1))  # the column that contains the piece, as for rows
+    on_col_line = (x0 == x1) & (x0 == col)
     rows = torch.stack([row, row - on_row_line.to(row.dtype)])
     mid_x = 0.5 * (starts[:, 0] + ends[:, 0])
-    col = torch.floor(mid_x.detach())
     # Left of the canvas a piece clamps onto x = 0 (col 0, f = 0): it keeps its whole cover for the
     # row. Right of it, col W - 1 with f = 1 puts everything in the spare column W, which is dropped.
     cols = torch.stack([col, col - on_col_line.to(col.dtype)]).clamp(0, width - 1)

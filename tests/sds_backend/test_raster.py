@@ -9,7 +9,7 @@ import torch
 
 from modal_core import Outline, filled_region, load_glyph
 from modal_core.outline import line_to_cubic
-from sds_backend.bench import default_font_path
+from sds_backend.bench import default_font_path, wobbling_frames
 from sds_backend import raster
 from sds_backend.raster import (PIECES_PER_SEGMENT, RasterError, Topology, composite, coverage,
                                 flatten_cubics, frames_from_outlines)
@@ -241,6 +241,71 @@ def test_chunked_frames_give_the_same_image_and_gradient(monkeypatch):
     chunked = image_and_gradient()
     torch.testing.assert_close(chunked[0], whole[0])
     torch.testing.assert_close(chunked[1], whole[1])
+
+
+# -- float32 against float64 --------------------------------------------------------------------
+# Gradients are taken w.r.t. the closed control points (`closed_segments`), as an optimizer moves
+# them. The bench's leaf `frames` hold every contour point twice (one segment's end, the next one's
+# start); moving one copy alone opens the contour, whose leaked winding puts the pixels right of it
+# on the kink of |w| at 0 (outside) or of min(|w|, 1) at 1 (inside), where rounding picks the
+# derivative in either precision: on the bench's B those per-copy gradients agree to a cosine of
+# only -0.17 to 0.60, while those of the raw winding integral (no |w|, no clamp) agree to 1.0000.
+FLOAT32_GRADIENT_RTOL = 1e-4  # float32 round-off alone measures 4e-6 to 1.3e-5 on the bench's B
+
+
+def float32_and_float64_gradients(control_points, topology, height, width, pieces):
+    """Gradients `[F, S, 3, 2]` of a fixed random weighting of the coverage, in float32 and float64,
+    at the same (float32) control points."""
+    weights = torch.rand(control_points.shape[0], height, width, dtype=torch.float64,
+                         generator=torch.Generator().manual_seed(2))
+    gradients = []
+    for dtype in (torch.float32, torch.float64):
+        points = control_points.detach().to(torch.float32).to(dtype).requires_grad_(True)
+        image = coverage(closed_segments(points, topology), topology, height, width, pieces_per_segment=pieces)
+        (image * weights.to(dtype)).sum().backward()
+        gradients.append(points.grad.double())
+    return gradients
+
+
+def relative_errors(approximate: torch.Tensor, exact: torch.Tensor) -> list[float]:
+    """‖approximate − exact‖ / ‖exact‖ per frame."""
+    return [float((a - e).norm() / e.norm()) for a, e in zip(approximate, exact)]
+
+
+@pytest.mark.parametrize("transposed", [False, True], ids=["row", "column"])
+def test_float32_gradient_of_a_piece_ending_one_float_step_before_a_pixel_line(transposed):
+    # The polyline passes through row line 3 at a vertex one float32 step above it (y down), so
+    # the row split leaves a piece of one float step, from the vertex to the line. Its midpoint
+    # rounds onto the line: floor of it is row 3, but the piece lies in row 2. Transposed, the
+    # same for columns (there the wrong column was harmless: with f = 0 instead of 1 its cover still
+    # landed in the same cell), which must stay the column that contains the piece.
+    below_the_line = float(torch.nextafter(torch.tensor(3.0), torch.tensor(0.0)))
+    assert float(0.5 * (torch.tensor(below_the_line) + 3.0)) == 3.0  # the case the midpoint gets wrong
+    corners = np.array([(0.5, 0.5), (2.5, below_the_line), (4.5, 5.5), (5.5, 0.5)])
+    points = torch.as_tensor(polygon_segments(corners[:, ::-1] if transposed else corners)[None, :, :3])
+    g32, g64 = float32_and_float64_gradients(points, Topology((4,)), 6, 6, pieces=1)
+    assert relative_errors(g32, g64)[0] <= FLOAT32_GRADIENT_RTOL
+
+
+def test_float32_gradient_of_a_level_piece_whose_column_crossing_rounds_onto_a_row_line():
+    # A nearly level edge crosses row line 3 a hair left of column line 3; where it meets x = 3 it is
+    # 5e-8 above the row line, which float32 rounds onto it. That sliver lies in row 2 alone; taken
+    # for an edge lying on the line, half of it went to row 1.
+    corners = [(1.0, 3.01), (5.0 - 2e-5, 2.99), (5.5, 5.5), (0.5, 5.5)]
+    points = torch.as_tensor(polygon_segments(corners)[None, :, :3])
+    pieces = flatten_cubics(closed_segments(points.float(), Topology((4,))), 1)[0]
+    starts, ends, _ = raster._split_at_integer_lines(pieces[:, 0], pieces[:, 1], axis=1, upper=6)
+    starts, ends, _ = raster._split_at_integer_lines(starts, ends, axis=0, upper=6)
+    assert bool(((starts[:, 1] == 3) & (ends[:, 1] == 3)).any())  # the sliver, in float32
+    g32, g64 = float32_and_float64_gradients(points, Topology((4,)), 6, 6, pieces=1)
+    assert relative_errors(g32, g64)[0] <= FLOAT32_GRADIENT_RTOL
+
+
+@pytest.mark.parametrize("pieces", [16, PIECES_PER_SEGMENT])  # the bench's setting and the default
+def test_float32_gradients_equal_float64_on_every_frame_of_the_bench(pieces):
+    frames, topology = wobbling_frames(default_font_path(), "B", 16, torch.float64, "cpu")
+    g32, g64 = float32_and_float64_gradients(frames[:, :, :3], topology, SIZE, SIZE, pieces)
+    assert max(relative_errors(g32, g64)) <= FLOAT32_GRADIENT_RTOL
 
 
 # -- API ----------------------------------------------------------------------------------------
