@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -52,13 +53,18 @@ class _CubicContourPen(BasePen):
         self._current = []
 
 
+# what fontTools raises on a truncated or corrupt table (struct and index errors come from its
+# binary parsers)
+DAMAGED = (TTLibError, struct.error, IndexError, KeyError, ValueError, AssertionError, EOFError)
+
+
 def open_font(path) -> TTFont:
     path = Path(path)
     if not path.is_file():
         raise FontError(f"font file {str(path)!r} does not exist; pass the path of a .ttf or .otf file")
     try:
         return TTFont(str(path), lazy=True)
-    except (TTLibError, OSError, AssertionError, KeyError, ValueError) as exc:
+    except (OSError, *DAMAGED) as exc:
         raise FontError(f"{str(path)!r} is not a readable TrueType/OpenType font ({exc}); "
                         "pass a .ttf or .otf file") from exc
 
@@ -80,7 +86,14 @@ def load_glyphs(font_path, chars) -> list[Outline]:
             raise FontError(f"expected exactly one character, got {char!r}; one letter per object for now")
     font = open_font(font_path)
     try:
-        cmap, glyph_set = font.getBestCmap() or {}, font.getGlyphSet()
+        try:  # a lazily opened font parses each table when it is first read
+            cmap, glyph_set = font.getBestCmap() or {}, font.getGlyphSet()
+        except DAMAGED as exc:
+            if "no outlines" in str(exc):
+                raise FontError(f"{str(font_path)!r} has no outline tables (a bitmap or colour-emoji font?); "
+                                "pass a font with vector outlines (.ttf or .otf)") from None
+            raise FontError(f"{str(font_path)!r} is damaged ({type(exc).__name__}: {exc}); "
+                            "use an intact copy of the font") from None
         return [_glyph_outline(font, cmap, glyph_set, font_path, char) for char in chars]
     finally:
         font.close()
@@ -92,7 +105,11 @@ def _glyph_outline(font: TTFont, cmap: dict, glyph_set, font_path, char: str) ->
         raise FontError(f"the font {family_name(font)!r} has no glyph for {char!r} (U+{ord(char):04X}); "
                         "choose another font or character")
     pen = _CubicContourPen(glyph_set)
-    glyph_set[glyph_name].draw(pen)
+    try:
+        glyph_set[glyph_name].draw(pen)
+    except DAMAGED as exc:
+        raise FontError(f"the glyph for {char!r} in {family_name(font)!r} is damaged ({type(exc).__name__}: {exc}); "
+                        "use an intact copy of the font or another character") from None
     if pen._open_contours:
         raise FontError(f"the glyph for {char!r} has {pen._open_contours} open contour(s); fonts must close their paths")
     if not pen.contours:

@@ -23,6 +23,9 @@ BOUNDARY_POINTS = 48
 SMOOTHING_SIGMA = 0.6  # in boundary samples; rounds corners without pulling thin strokes apart
 TRIANGLES_PER_MESH = 300
 MIN_ANGLE = 30.0
+# Triangle refines forever where two boundary vertices nearly coincide; it stops at this cap. A
+# glyph needs a few hundred Steiner points, so a mesh past half of it found such a spot
+MAX_STEINER_POINTS = 20 * TRIANGLES_PER_MESH
 MAX_BOUNDARY_POINTS = 384  # thin-stroked faces need more than 48 points to stay a valid polygon
 
 
@@ -132,7 +135,17 @@ def mesh_region(region, n_points: int = BOUNDARY_POINTS, triangles_per_mesh: int
     if holes:
         pslg["holes"] = np.asarray(holes)
     max_area = coarse.area / triangles_per_mesh
-    out = triangle.triangulate(pslg, f"pq{MIN_ANGLE:g}a{max_area:.6f}Q")
+    try:
+        out = triangle.triangulate(pslg, f"pq{MIN_ANGLE:g}a{max_area:.6f}QS{MAX_STEINER_POINTS}")
+    except RuntimeError as exc:  # Triangle "ran out of precision" splitting a segment
+        raise OutlineError(f"the glyph's outline could not be meshed ({exc}); it may nearly touch itself: "
+                           "move the contours apart or merge them") from None
+    if len(out["vertices"]) - len(pslg["vertices"]) > MAX_STEINER_POINTS // 2:
+        corners = np.asarray(out["vertices"])[np.asarray(out["triangles"])]
+        tiniest = corners[np.argmin(np.abs(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])))]
+        x, y = tiniest.mean(axis=0)
+        raise OutlineError(f"the glyph's outline nearly touches itself near ({x:.4g}, {y:.4g}) on the canvas, "
+                           "too finely to mesh; move the contours apart or merge them")
     verts, tris = np.asarray(out["vertices"], float), np.asarray(out["triangles"], int)
     mesh = Mesh(verts, tris, [np.asarray(p.exterior.coords)[:-1] for p in polygons_of(coarse)], count)
     areas = mesh.triangle_areas()

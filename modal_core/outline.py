@@ -20,6 +20,9 @@ CANVAS_SIZE = 320.0
 GLYPH_HEIGHT = 192.0  # the anchors set a letter about 192 px tall on the 320 px canvas
 GLYPH_MAX_WIDTH = 272.0  # a very wide letter (W in a heavy face) is fitted by width instead
 FILL_RULES = ("nonzero", "evenodd")
+# a face of the contours' arrangement smaller than this share of the glyph's bounding box is a
+# sliver where two contours cross twice a hair apart (no ink anyone sees; it stalls the mesher)
+SLIVER_AREA = 1e-7
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,18 @@ def filled(winding: np.ndarray, fill_rule: str) -> np.ndarray:
     return winding != 0 if fill_rule == "nonzero" else winding % 2 == 1
 
 
+def _arrangement(outline: Outline, pieces_per_segment: int):
+    """The faces of the contours' linework (slivers dropped), a point inside each, its winding
+    number, and the sliver area."""
+    rings = [p for p in outline.flatten(pieces_per_segment) if len(p) >= 2]
+    lines = unary_union([LineString(np.vstack([r, r[:1]])) for r in rings])
+    x0, y0, x1, y1 = lines.bounds
+    sliver = SLIVER_AREA * max((x1 - x0) * (y1 - y0), 1e-300)
+    faces = [f for f in polygonize(lines) if f.area > sliver]
+    reps = np.array([f.representative_point().coords[0] for f in faces]).reshape(-1, 2)
+    return faces, reps, winding_numbers(reps, rings), sliver
+
+
 def filled_region(outline: Outline, pieces_per_segment: int = 16):
     """The ink as a shapely (Multi)Polygon, resolved by the outline's fill rule.
 
@@ -196,15 +211,11 @@ def filled_region(outline: Outline, pieces_per_segment: int = 16):
     winding number passes the fill rule. This resolves overlapping contours (common in variable
     fonts) and counters alike.
     """
-    rings = [p for p in outline.flatten(pieces_per_segment) if len(p) >= 2]
-    lines = [LineString(np.vstack([r, r[:1]])) for r in rings]
-    faces = [f for f in polygonize(unary_union(lines)) if f.area > 0]
+    faces, _, wn, sliver = _arrangement(outline, pieces_per_segment)
     if not faces:
         raise OutlineError("the outline encloses no area; pick a glyph with ink")
-    reps = np.array([f.representative_point().coords[0] for f in faces])
-    wn = winding_numbers(reps, rings)
     inside = filled(wn, outline.fill_rule)
-    region = unary_union([f for f, keep in zip(faces, inside) if keep])
+    region = _without_slivers(unary_union([f for f, keep in zip(faces, inside) if keep]), sliver)
     if region.is_empty or region.area <= 0:
         raise OutlineError("the outline encloses no filled area under its fill rule; check contour directions")
     region = shapely.normalize(region)
@@ -213,6 +224,37 @@ def filled_region(outline: Outline, pieces_per_segment: int = 16):
             f"the outline touches itself ({shapely.is_valid_reason(region)}); separate the touching contours")
     _reject_touching_rings(region)
     return region
+
+
+def fill_rule_like(outline: Outline, ink, pieces_per_segment: int = 16) -> tuple[str, bool]:
+    """The fill rule under which `outline` fills most nearly `ink` (a shapely region, e.g. the
+    triangles a renderer drew for it), and False; or, when that reading cannot be meshed (an
+    overlap drawn as a hole that touches the outline), the other rule and True.
+
+    The rules differ only where contours overlap. There a renderer's own reading is the one its
+    users see, unless it pinches the ink to nothing: then the font's (TrueType and CFF fill by
+    nonzero winding: overlaps are ink).
+    """
+    faces, reps, wn, _ = _arrangement(outline, pieces_per_segment)
+    if not faces:
+        return outline.fill_rule, False
+    drawn = shapely.contains_xy(ink, reps[:, 0], reps[:, 1])
+    area = np.array([f.area for f in faces])
+    ranked = sorted(FILL_RULES, key=lambda rule: (area[filled(wn, rule) != drawn].sum(), rule != outline.fill_rule))
+    errors = []
+    for rule in ranked:
+        try:
+            filled_region(Outline(outline.contours, rule), pieces_per_segment)
+            return rule, rule != ranked[0]
+        except OutlineError as exc:
+            errors.append(exc)
+    raise errors[0]  # what is wrong with the outline as it is drawn
+
+
+def _without_slivers(region, sliver: float):
+    """The region without holes of sliver size (left where a sliver face was not ink)."""
+    kept = [Polygon(p.exterior, [h for h in p.interiors if Polygon(h).area > sliver]) for p in polygons_of(region)]
+    return unary_union([p for p in kept if p.area > sliver])
 
 
 def touching_point(region):

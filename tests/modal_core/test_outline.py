@@ -1,9 +1,14 @@
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from fontTools.ttLib import TTFont
 
 from modal_core import FontError, Outline, OutlineError, filled_region, load_glyph
-from modal_core.outline import shoelace_area
+from modal_core import outline as outline_module
+from modal_core.mesh import mesh_region
+from modal_core.outline import polygons_of, shoelace_area
 from modal_core.typefaces import default_font, typeface, typeface_bank
 
 
@@ -96,6 +101,17 @@ def test_file_that_is_not_a_font(tmp_path):
         load_glyph(bad, "K")
 
 
+@pytest.mark.parametrize("damage,match", [
+    ("truncated", "is damaged .TTLibError: unexpected end of 'post' table.*intact copy"),
+    ("no_outlines", "has no outline tables .a bitmap or colour-emoji font..; pass a font with vector outlines"),
+    ("bad_glyph", "the glyph for 'K' in 'DejaVu Sans' is damaged .IndexError"),
+])
+def test_a_damaged_font_is_named_as_such(damaged_fonts, damage, match):
+    with pytest.raises(FontError, match=match):
+        load_glyph(damaged_fonts[damage], "K")
+    assert load_glyph(damaged_fonts["bad_glyph"], "A").contours  # the rest of that font still reads
+
+
 def test_character_the_font_lacks():
     with pytest.raises(FontError, match="no glyph"):
         load_glyph(typeface("bebas_neue").path, "\u4e2d")  # a CJK ideograph
@@ -151,3 +167,21 @@ def polygon(points):
 def test_self_touching_outline(contours):
     with pytest.raises(OutlineError, match="touches itself"):
         filled_region(Outline(contours))
+
+
+def _builtin_q():
+    data = json.loads((Path(__file__).parent / "builtin_font_Q.json").read_text())
+    outline = Outline([np.array(c) for c in data["contours"]], "evenodd")
+    return outline.transformed(outline.canvas_transform())
+
+
+def test_slivers_where_two_contours_cross_a_hair_apart_are_no_holes():
+    # Blender's built-in Q: its tail crosses the bowl twice within 1e-13, leaving two sliver faces
+    region = filled_region(_builtin_q())
+    assert [len(p.interiors) for p in polygons_of(region)] == [1]  # the counter only
+
+
+def test_a_mesh_that_would_refine_forever_stops_with_the_place(monkeypatch):
+    monkeypatch.setattr(outline_module, "SLIVER_AREA", 0.0)  # keep the slivers: Triangle never ended on them
+    with pytest.raises(OutlineError, match=r"nearly touches itself near \("):
+        mesh_region(filled_region(_builtin_q()))

@@ -278,3 +278,12 @@ def test_links_planted_in_a_job_folder_are_replaced_never_written_through(tiny_p
     (job_dir / protocol.JOB_FILE).symlink_to(outside / protocol.JOB_FILE)
     with pytest.raises(protocol.ProtocolError, match="link out of its job folder"):
         protocol.read_job(job_dir)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "no_outlines", "bad_glyph"])
+def test_cli_new_with_a_damaged_font_says_so(damaged_fonts, tmp_path, damage):
+    out = subprocess.run([sys.executable, "-m", "sds_backend", "new", "--letter", "K", "--caption", "a bird",
+                          "--font", str(damaged_fonts[damage]), str(tmp_path / "job")], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and ("damaged" in out.stderr or "no outline tables" in out.stderr)
+    assert "Traceback" not in out.stderr and not (tmp_path / "job").exists()
