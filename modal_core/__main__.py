@@ -6,6 +6,7 @@ import json
 import string
 import sys
 import warnings
+from pathlib import Path
 
 from .basis import BasisOptions, compute_basis
 from .errors import ModalCoreError
@@ -30,6 +31,24 @@ def _basis(args):
     return compute_basis(load_glyph(args.font or default_font(), args.letter), args.letter, _options(args))
 
 
+def _png_path(path: str) -> str:
+    """A PNG file to write: not a folder, in a folder that exists."""
+    target = Path(path)
+    if target.is_dir():
+        raise argparse.ArgumentTypeError(f"{path!r} is a folder; give a file name in it, e.g. {str(target / 'out.png')!r}")
+    if not target.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"the folder {str(target.parent)!r} does not exist; create it first")
+    if target.suffix.lower() != ".png":
+        raise argparse.ArgumentTypeError(f"{path!r} does not end in .png; the picture is a PNG")
+    return path
+
+
+def _letters(text: str) -> str:
+    if not text:
+        raise argparse.ArgumentTypeError("no letters given; list the letters to draw, e.g. --letters ABC")
+    return text
+
+
 def _print_summary(summary: dict):
     print(f"letter {summary['letter']}  font {summary['font']}")
     print(f"parts  {', '.join(summary['parts'])}{'  (automatic)' if summary['automatic_parts'] else ''}")
@@ -51,11 +70,11 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p = sub.add_parser("gallery", help="draw the parts and every mode's slider at ±1")
     _add_glyph_arguments(p)
-    p.add_argument("--out", required=True, help="PNG path")
+    p.add_argument("--out", required=True, type=_png_path, help="PNG path")
     p = sub.add_parser("parts", help="draw the partition of many letters of one face")
     p.add_argument("--font", default=None)
-    p.add_argument("--letters", default=string.ascii_uppercase)
-    p.add_argument("--out", required=True, help="PNG path")
+    p.add_argument("--letters", default=string.ascii_uppercase, type=_letters)
+    p.add_argument("--out", required=True, type=_png_path, help="PNG path")
     args = parser.parse_args(argv)
 
     try:

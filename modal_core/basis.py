@@ -38,6 +38,9 @@ NEGLIGIBLE_RESIDUAL = 1e-6  # share of a mode's energy below which it only repea
 SPARE_EIGENMODES = 1  # extra localized eigenmodes solved per part, to replace one that repeats
 
 
+MAX_EIGENMODES_PER_PART = 8  # a part of a few dozen mesh vertices carries no more distinct bends
+
+
 @dataclass(frozen=True)
 class BasisOptions:
     """The full model, or one of the paper's basis ablations (Table 2)."""
@@ -45,6 +48,12 @@ class BasisOptions:
     orthogonalize: bool = True
     global_only: bool = False  # every mode a whole-letter eigenmode, same count
     eigenmodes_per_part: int = 2  # 4 for the "four eigenmodes per part" ablation
+
+    def __post_init__(self):
+        n = self.eigenmodes_per_part
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_EIGENMODES_PER_PART:
+            raise ModalCoreError(f"eigenmodes per part must be a whole number from 1 to {MAX_EIGENMODES_PER_PART} "
+                                 f"(2 is the paper's, 4 its ablation), got {n!r}")
 
     def to_dict(self) -> dict:
         return {"orthogonalize": self.orthogonalize, "global_only": self.global_only,

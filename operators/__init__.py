@@ -6,7 +6,7 @@ process outlives the extension.
 """
 import bpy
 
-from . import drive, modes, preferences, prompt, properties, render, tasks
+from . import animation, drive, modes, preferences, prompt, properties, render, tasks
 
 classes = (
     *preferences.classes,
@@ -21,11 +21,13 @@ def register():
     properties.register()
     for cls in classes:
         bpy.utils.register_class(cls)
+    animation.register()
     tasks.register()
 
 
 def unregister():
     tasks.unregister()
+    animation.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)
     properties.unregister()

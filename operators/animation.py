@@ -7,10 +7,11 @@ the real curves and the loop repeats for ever.
 """
 import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 
 from ..modal_core.drive import Drive, phase_groups
-from ..modal_core.stored import StoredBasis
 from ..modal_core.timeline import loop_frames_closed, slider_expressions, slider_values
+from .letter import letter_matches_basis
 
 
 def drive_of(letter) -> Drive:
@@ -39,8 +40,13 @@ def key_units(letter) -> np.ndarray:
 
 
 def _key_blocks(obj):
+    """The shape key datablock and the modes' keys that are there: all of them, one per mode, unless
+    some were deleted or renamed by hand (what writes checks `letter_matches_basis` first; what only
+    asks, like `is_driven` in a panel or a poll, must not raise)."""
     key = obj.data.shape_keys
-    return key, [key.key_blocks[mode.key] for mode in obj.modal_letter.modes]
+    if key is None:
+        return None, []
+    return key, [kb for kb in (key.key_blocks.get(mode.key) for mode in obj.modal_letter.modes) if kb is not None]
 
 
 def _value_paths(obj):
@@ -69,12 +75,13 @@ def _ensure_fcurve(key, data_path):
 
 def is_driven(obj) -> bool:
     key, paths = _value_paths(obj)
-    return key.animation_data is not None and any(key.animation_data.drivers.find(path) for path in paths)
+    return key is not None and key.animation_data is not None and \
+        any(key.animation_data.drivers.find(path) for path in paths)
 
 
 def is_baked(obj) -> bool:
     key, paths = _value_paths(obj)
-    fcurves = action_fcurves(key.animation_data)
+    fcurves = action_fcurves(key.animation_data) if key is not None else None
     return fcurves is not None and any(fcurves.find(path) for path in paths)
 
 
@@ -90,11 +97,48 @@ def write_drivers(obj) -> None:
 
 
 def refresh_drivers(obj) -> None:
-    """After a drive setting changes: rewrite the drivers if they are what plays (and the curve's
-    basis is this version's: an older one's sliders meant other sizes, and the operators say so)."""
-    letter = obj.modal_letter
-    if letter.is_modal and obj.data.shape_keys and is_driven(obj) and StoredBasis.is_current(letter.get("basis")):
+    """After a drive setting changes: rewrite the drivers if they are what plays (and the curve still
+    matches its basis: an older version's sliders meant other sizes, a key deleted by hand leaves
+    nothing to drive; the operators say so)."""
+    if obj.modal_letter.is_modal and is_driven(obj) and letter_matches_basis(obj) is None:
         write_drivers(obj)
+
+
+_key_block_counts: dict[int, int] = {}  # Key.session_uid -> shape keys it held at the last update
+
+
+@persistent
+def rebuild_driver_relations(*_args) -> None:
+    """Keep a shape key deleted by a script from crashing Blender.
+
+    `Object.shape_key_remove` (the Python API; the Shape Keys panel's button is fine) removes the
+    key's driver but does not ask for the dependency graph to be rebuilt, so the next update or frame
+    change evaluates the freed driver and Blender segfaults (bpy 4.5, with or without this extension).
+    Setting a remaining driver's expression asks for the rebuild; on `depsgraph_update_pre` and
+    `frame_change_pre` it happens before the evaluation. On `load_post` it only counts: a file's
+    graph is built on loading, before any update could count its keys."""
+    global _key_block_counts
+    counts = {}
+    for key in bpy.data.shape_keys:
+        counts[key.session_uid] = len(key.key_blocks)
+        anim = key.animation_data
+        if counts[key.session_uid] < _key_block_counts.get(key.session_uid, 0) and anim and anim.drivers:
+            driver = anim.drivers[0].driver
+            driver.expression = driver.expression
+    _key_block_counts = counts
+
+
+HANDLERS = (bpy.app.handlers.depsgraph_update_pre, bpy.app.handlers.frame_change_pre, bpy.app.handlers.load_post)
+
+
+def register():
+    for handlers in HANDLERS:
+        handlers.append(rebuild_driver_relations)
+
+
+def unregister():
+    for handlers in HANDLERS:
+        handlers.remove(rebuild_driver_relations)
 
 
 def remove_drivers(obj) -> None:

@@ -25,6 +25,8 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
 
     def execute(self, context):
         obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
         letter = obj.modal_letter
         # Drivers off first, so filling the settings does not rewrite them at every field.
         animation.stop(obj)
@@ -42,7 +44,10 @@ class MKT_OT_apply_drive(ModalCurveOperator, bpy.types.Operator):
     bl_label = "Apply Drive"
 
     def execute(self, context):
-        animation.play(modal_object(context))
+        obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
+        animation.play(obj)
         return {'FINISHED'}
 
 
@@ -52,7 +57,10 @@ class MKT_OT_remove_drive(ModalCurveOperator, bpy.types.Operator):
     bl_label = "Remove Drive"
 
     def execute(self, context):
-        animation.clear(modal_object(context))
+        obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
+        animation.clear(obj)
         return {'FINISHED'}
 
 
@@ -63,6 +71,8 @@ class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
 
     def execute(self, context):
         obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
         animation.bake(obj)
         context.scene.frame_set(context.scene.frame_current)  # show the baked values now
         letter = obj.modal_letter
@@ -79,7 +89,10 @@ class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
     checks = ((animation.is_baked, "Nothing is baked"),)
 
     def execute(self, context):
-        animation.play(modal_object(context))
+        obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
+        animation.play(obj)
         return {'FINISHED'}
 
 

@@ -5,11 +5,17 @@ Text objects cannot hold shape keys, so the modes go on a new curve object that 
 text's curve settings (fill, extrude, bevel, offset, resolution…), materials and transform. The
 outline is the one Blender itself draws (`to_curve`), so every font works, the built-in one too.
 """
+import os
+import unicodedata
+import warnings
+
 import bpy
 import numpy as np
+import shapely
 
+from ..modal_core.curve_check import CurveState, basis_problem, curve_record
 from ..modal_core.curve_modes import ModalCurve
-from ..modal_core.outline import Outline
+from ..modal_core.outline import Outline, fill_rule_like
 from ..modal_core.stored import StoredBasis
 from ..modal_core.timeline import slider_ranges
 
@@ -17,6 +23,8 @@ from ..modal_core.timeline import slider_ranges
 NONCHARACTER = "\uffff"
 BASIS_KEY = "Basis"
 BEZIER_ATTRIBUTES = ("co", "handle_left", "handle_right")  # the order of every per-point array here
+OUTDATED = ("'{name}' was computed by an older version of this extension (its sliders meant other sizes): "
+            "press Compute Modes again")
 
 
 class LetterError(Exception):
@@ -27,7 +35,8 @@ def the_letter(body: str) -> str:
     """The one character a text object holds (surrounding white space is fine)."""
     if body == "":
         raise LetterError("The text is empty: type one letter into the text object (Tab, type, Tab)")
-    letter = body.strip()
+    # one letter typed as a base and a combining mark (e + U+0301) is the one letter é
+    letter = unicodedata.normalize("NFC", body.strip())
     if letter == "":
         raise LetterError("The text holds only spaces: type one letter into it")
     if len(letter) > 1:
@@ -59,15 +68,46 @@ def _splines_of(obj, depsgraph):
 
 def text_outline(text, letter: str, depsgraph) -> Outline:
     """The letter's outline in the text object's local space, checked for ink and for its glyph."""
+    font = text.data.font
+    if font is not None and font.filepath != "<builtin>" and font.packed_file is None \
+            and not os.path.isfile(bpy.path.abspath(font.filepath, library=font.library)):
+        raise LetterError(f"The font file of {font.name!r} is missing ({font.filepath}); Blender draws a "
+                          "placeholder instead. Find it again (Font properties > the folder icon) or pack it")
     splines = _splines_of(text, depsgraph)
     if not splines:
         raise LetterError(f"{letter!r} draws no ink in this font: pick a letter with a visible shape")
     if _draws_missing_glyph(text, splines, depsgraph):
         raise LetterError(f"The font {text.data.font.name!r} has no glyph for {letter!r} (U+{ord(letter):04X}); "
                           "Blender shows its placeholder instead. Choose another font or letter")
-    return Outline.from_bezier_points(
+    outline = Outline.from_bezier_points(
         splines, fill_rule="evenodd",  # what Blender's own 2D fill does with nested contours
         source={"font": text.data.font.filepath, "char": letter})
+    # where contours overlap (the built-in font's Q, Ж, €, Σ…) read them as Blender's fill drew them,
+    # or as the font means them where that drawing pinches the ink to nothing
+    fill_rule, redrawn = fill_rule_like(outline, _drawn_ink(text, depsgraph))
+    if redrawn:
+        warnings.warn(f"Blender draws {letter!r} in this font with holes or gaps where its contours overlap; "
+                      "the modes treat the overlaps as ink, as the font means them", stacklevel=2)
+    return Outline(outline.contours, fill_rule, outline.source)
+
+
+def _drawn_ink(text, depsgraph):
+    """The region Blender's own fill covers for the text (flat: no extrude, bevel or offset)."""
+    probe_data = text.data.copy()
+    probe_data.extrude = probe_data.bevel_depth = probe_data.offset = 0.0
+    probe_data.fill_mode = 'BOTH'
+    probe = bpy.data.objects.new("modal ink probe", probe_data)
+    try:
+        mesh = probe.to_mesh()
+        corners = np.empty(3 * len(mesh.vertices))
+        mesh.vertices.foreach_get("co", corners)
+        corners = corners.reshape(-1, 3)[:, :2]
+        faces = [corners[list(p.vertices)] for p in mesh.polygons]
+        probe.to_mesh_clear()
+    finally:
+        bpy.data.objects.remove(probe)
+        bpy.data.curves.remove(probe_data)
+    return shapely.union_all([shapely.Polygon(f) for f in faces if len(f) >= 3])
 
 
 def _draws_missing_glyph(text, splines, depsgraph) -> bool:
@@ -137,6 +177,34 @@ def _add_mode_keys(obj, letter: str, curve: ModalCurve, rest: np.ndarray) -> Non
             kb.data.foreach_set(attr, shifted[i * n:(i + 1) * n].ravel())
 
 
+def key_points(block) -> np.ndarray:
+    """A curve shape key's (3, n_points, 3): co, handle_left, handle_right of every Bézier point."""
+    n = len(block.data)
+    out = np.empty((3, n * 3))
+    for i, attr in enumerate(BEZIER_ATTRIBUTES):
+        block.data.foreach_get(attr, out[i])
+    return out.reshape(3, n, 3)
+
+
+def letter_matches_basis(obj) -> str | None:
+    """Why the modal curve `obj` no longer matches its stored basis, with what to do; None when it
+    does. Every operator on the curve asks first, before it writes anything."""
+    letter = obj.modal_letter
+    record = letter.get("basis")
+    if not StoredBasis.is_current(record):
+        return OUTDATED.format(name=obj.name)
+    key = obj.data.shape_keys
+    blocks = list(key.key_blocks) if key else []
+    curve = CurveState(
+        [kb.name for kb in blocks],
+        [len(s.bezier_points) if s.type == 'BEZIER' else -1 for s in obj.data.splines],
+        [len(kb.data) for kb in blocks],
+        key_points(key.reference_key)[:, :, :2].reshape(-1, 2) if key else np.empty((0, 2)))
+    problem = basis_problem(record, [m.name for m in letter.modes], [BASIS_KEY, *(m.key for m in letter.modes)],
+                            curve)
+    return f"'{obj.name}': {problem}; press Compute Modes again" if problem else None
+
+
 def control_points(curve) -> np.ndarray:
     """All Bézier points' co, then handle_left, then handle_right: (3n, 3), in spline order."""
     per_spline = _spline_arrays(curve)
@@ -183,5 +251,7 @@ def make_modal_letter(context, text, letter: str, curve: ModalCurve, overrides: 
         item = settings.modes.add()
         item.name, item.part, item.kind, item.layer = mode.name, mode.part, mode.kind, mode.layer
         item.key = f"{letter}.{mode.name}"
-    settings["basis"] = StoredBasis.from_basis(basis, rest[:len(rest) // 3, :2], curve.key_units).to_record()
+    record = StoredBasis.from_basis(basis, rest[:len(rest) // 3, :2], curve.key_units).to_record()
+    record.update(curve_record([len(s.bezier_points) for s in data.splines], rest[:, :2]))
+    settings["basis"] = record
     return obj

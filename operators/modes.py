@@ -9,7 +9,7 @@ from ..modal_core.errors import ModalCoreError
 from ..modal_core.stored import StoredBasis
 from ..modal_core.subdivide import resolution_after
 from . import animation
-from .letter import LetterError, make_modal_letter, text_outline, the_letter
+from .letter import OUTDATED, LetterError, letter_matches_basis, make_modal_letter, text_outline, the_letter
 
 
 def is_modal_curve(obj) -> bool:
@@ -27,8 +27,6 @@ def modal_object(context):
 
 
 NOT_MODAL = "Select a curve made by Compute Modes"
-OUTDATED = ("'{name}' was computed by an older version of this extension (its sliders meant other sizes): "
-            "press Compute Modes again")
 
 
 def has_current_basis(obj) -> bool:
@@ -52,6 +50,15 @@ class ModalCurveOperator:
                 cls.poll_message_set(message.format(name=obj.name))
                 return False
         return True
+
+    def refused(self, obj) -> bool:
+        """Whether `obj` no longer matches its stored basis (a shape key deleted, renamed or moved, its
+        points edited, its record damaged), reported with what to do. Every execute asks first, before
+        it writes anything."""
+        problem = letter_matches_basis(obj)
+        if problem:
+            self.report({'ERROR'}, problem)
+        return problem is not None
 
 
 def _uneditable(obj):
@@ -93,9 +100,9 @@ class MKT_OT_compute_modes(bpy.types.Operator):
         text = source_text(context.active_object)
         try:
             letter = the_letter(text.data.body)
-            outline = text_outline(text, letter, context.evaluated_depsgraph_get())
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
+                outline = text_outline(text, letter, context.evaluated_depsgraph_get())
                 curve = modal_curve(outline, letter)
             # Fewer samples per (shorter, subdivided) segment keep the drawing as fine as the text's
             # and a frame change cheap.
@@ -130,7 +137,10 @@ class MKT_OT_reset_modes(ModalCurveOperator, bpy.types.Operator):
                "The drive moves the sliders: Remove Drive first"),)
 
     def execute(self, context):
-        animation.clear(modal_object(context))
+        obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
+        animation.clear(obj)
         return {'FINISHED'}
 
 

@@ -55,6 +55,8 @@ class _JobOperator(ModalCurveOperator):
 
     def run(self, context, job_for_object):
         obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
         try:
             job = job_for_object(obj, backend_python(MKT_Preferences.get_instance(context)))
             tasks.submit(job)
@@ -151,6 +153,8 @@ class MKT_OT_apply_prompt_result(ModalCurveOperator, bpy.types.Operator):
 
     def execute(self, context):
         obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
         folder = bpy.path.abspath(obj.modal_letter.prompt.job_dir)
         try:
             prompt_io.apply_result(obj, folder, *prompt_io.read_finished(folder))

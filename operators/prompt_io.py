@@ -26,7 +26,7 @@ from ..modal_core.stored import StoredBasis
 from ..modal_core.timeline import A_MAX_LIMIT
 from ..sds_backend import protocol
 from . import animation
-from .letter import BEZIER_ATTRIBUTES
+from .letter import BEZIER_ATTRIBUTES, key_points, letter_matches_basis
 
 SCULPTED = "sculpted"  # the base shape's key: "<letter>.sculpted"
 CO, LEFT, RIGHT = range(3)  # BEZIER_ATTRIBUTES' order
@@ -46,15 +46,6 @@ def protocol_order(counts: list[int]) -> tuple[np.ndarray, np.ndarray]:
         points.append(offset + np.stack([i, i, (i + 1) % n], axis=1).ravel())
         offset += n
     return np.concatenate(attributes), np.concatenate(points)
-
-
-def key_points(block) -> np.ndarray:
-    """A curve shape key's (3, n_points, 3): co, handle_left, handle_right of every Bézier point."""
-    n = len(block.data)
-    out = np.empty((3, n * 3))
-    for i, attr in enumerate(BEZIER_ATTRIBUTES):
-        block.data.foreach_get(attr, out[i])
-    return out.reshape(3, n, 3)
 
 
 def sculpted_key_name(letter) -> str:
@@ -92,21 +83,24 @@ def new_job_dir(root: Path, name: str) -> Path:
     return folder
 
 
-def _spline_counts(obj, stored: StoredBasis) -> list[int]:
-    counts = [len(s.bezier_points) for s in obj.data.splines]
-    if sum(counts) != len(stored.point_parts) or \
-            any(s.type != 'BEZIER' for s in obj.data.splines):
-        raise PromptError(f"'{obj.name}' no longer has the points Compute Modes gave it (was it edited?): "
-                          "press Compute Modes again")
-    return counts
+def _spline_counts(obj) -> list[int]:
+    """Bézier points per spline (`letter_matches_basis` has checked them against the record)."""
+    return [len(s.bezier_points) for s in obj.data.splines]
+
+
+def _check_matches_basis(obj) -> None:
+    problem = letter_matches_basis(obj)
+    if problem:
+        raise PromptError(problem)
 
 
 def job_for(obj, caption: str, settings: dict) -> dict:
     """The job for this modal curve (checked by the protocol)."""
+    _check_matches_basis(obj)
     letter = obj.modal_letter
     stored = StoredBasis.from_record(letter["basis"])
     key = obj.data.shape_keys
-    counts = _spline_counts(obj, stored)
+    counts = _spline_counts(obj)
     attributes, points = protocol_order(counts)
     rest = stored.transform.to_canvas(key_points(key.reference_key)[attributes, points, :2])
     moved = [stored.transform.to_canvas(key_points(key.key_blocks[m.key])[attributes, points, :2])
@@ -180,9 +174,10 @@ def apply_result(obj, job_dir, job: dict, result: dict) -> None:
     """Sculpted base, drive and drivers, and the record of where they came from. `job` and `result`
     come from `read_finished`; everything about this object is checked before anything is written,
     so a refused result leaves the object as it was."""
+    _check_matches_basis(obj)
     letter = obj.modal_letter
     stored = StoredBasis.from_record(letter["basis"])
-    counts = _spline_counts(obj, stored)
+    counts = _spline_counts(obj)
     amplitudes, phases = _checked_drive(obj, stored, counts, job, result)
     settings = job["settings"]
     animation.stop(obj)  # first: filling the settings would rewrite the drivers field by field

@@ -96,7 +96,10 @@ class MKT_OT_setup_render(ModalCurveOperator, bpy.types.Operator):
     bl_label = "Set Up Render"
 
     def execute(self, context):
-        frame_letter(context.scene, modal_object(context))
+        obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
+        frame_letter(context.scene, obj)
         return {'FINISHED'}
 
 

@@ -63,6 +63,29 @@ def test_a_known_glyph_in_the_same_font_still_works(bpy):
     assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
 
 
+@pytest.mark.parametrize("letter", ["Q", "\u0416", "\u03a3", "\u20ac", "\u05e9"])  # Q Ж Σ € ש
+def test_the_built_in_fonts_overlapping_contours_get_modes(bpy, letter):
+    # Q's tail crosses its bowl twice a hair apart (Triangle refined there forever); the others are
+    # drawn by Blender with holes or gaps where their contours overlap
+    harness.text_object(letter)
+    assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
+    assert bpy.context.active_object.modal_letter.is_modal
+
+
+def test_a_base_letter_and_a_combining_mark_are_one_letter(bpy):
+    harness.text_object("e\u0301")
+    assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
+    assert bpy.context.active_object.data.shape_keys.key_blocks[1].name.startswith("\u00e9.")
+
+
+def test_a_font_file_that_is_gone(bpy, tmp_path):
+    copy = tmp_path / "Gone.ttf"
+    copy.write_bytes(DEJAVU.read_bytes())
+    harness.text_object("K", font=copy)
+    copy.unlink()
+    refused(bpy, r"The font file of 'DejaVu Sans Book' is missing \(.*Gone.ttf\).*pack it")
+
+
 def _library(bpy, tmp_path):
     text = harness.text_object("K", name="Shared")
     collection = bpy.data.collections.new("Letters")

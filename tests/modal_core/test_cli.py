@@ -53,3 +53,16 @@ def test_smoothness_report_prints_the_table_and_the_bars(tmp_path):
     assert len(data["modes"]) == 2 * (16 + 16)  # every mode of K and S (3 parts each) at slider 0.3 and 1
     for clip in data["clips"]:  # these letters and presets are smooth (E was 390-830° before)
         assert clip["crease"] < 30 and clip["sharpest_new_bend"] > 5 and clip["articulated"] > 2
+
+
+def test_bad_arguments_are_named_and_write_nothing(tmp_path):
+    cases = [
+        (("basis", "--letter", "K", "--eigenmodes-per-part", "-3"), "eigenmodes per part must be a whole number from 1 to 8"),
+        (("parts", "--letters", "", "--out", str(tmp_path / "p.png")), "no letters given"),
+        (("gallery", "--letter", "K", "--out", str(tmp_path)), "is a folder; give a file name in it"),
+        (("gallery", "--letter", "K", "--out", str(tmp_path / "no" / "k.png")), "does not exist; create it first"),
+    ]
+    for args, message in cases:
+        out = run(*args)
+        assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)
+    assert list(tmp_path.iterdir()) == [] and not Path(str(tmp_path) + ".png").exists()
