@@ -8,6 +8,9 @@ architecture with random weights on a GPU (`--prior random_full`), and reports p
 320 × 320 against a simple soft rasterizer (sigmoid of the signed distance from every pixel to every
 piece, the usual stand-in when diffvg will not build), in the same run, on the same frames.
 Prints a table and then the same numbers as JSON (`--json`: the JSON alone).
+
+`gpu-check` (`make gpu-check [MODEL=folder]`) runs all of these at the GPU goals' sizes and prints one
+table, each figure beside its goal; without CUDA it says so and runs the same code on the CPU, smaller.
 """
 from __future__ import annotations
 
@@ -247,18 +250,25 @@ def bench_sds(args) -> dict:
 
     from sds_backend.jobs import make_job
     from sds_backend.optimize import ModalOptimization
-    from sds_backend.priors import write_tiny_pipeline
+    from sds_backend.priors import random_full_components, save_pipeline, write_tiny_pipeline
     from sds_backend.runner import build_prior, resolve_device
 
+    gc.collect()  # a previous benchmark's models in this process must not count in this one's peak
     with tempfile.TemporaryDirectory() as folder:
         prior = {"kind": args.prior}
         if args.prior == "diffusion":
-            prior["model"] = str(write_tiny_pipeline(Path(folder) / "tiny"))
+            prior["model"] = args.model or str(write_tiny_pipeline(Path(folder) / "tiny"))
+        elif args.width_divisor > 1:
+            # narrowed ModelScope, saved and read back through the loader that real weights take
+            narrow = random_full_components(torch.device("cpu"), torch.float32, args.width_divisor)
+            prior = {"kind": "diffusion", "model": str(save_pipeline(narrow, Path(folder) / "narrow"))}
+            del narrow
         job = make_job(Path(folder) / "job", "a letter kicking a ball", args.glyph,
                        settings={"prior": prior, "device": args.device, "frames": args.frames,
-                                 "motion_only_steps": 0 if args.with_shape else 10 ** 6})
+                                 "motion_only_steps": 0 if args.with_shape else args.warmup + args.repeats})
         device, dtype = resolve_device(job["settings"])
         if device.type == "cuda":
+            torch.cuda.empty_cache()
             torch.cuda.reset_peak_memory_stats(device)
         opt = ModalOptimization(job, build_prior(job, device, dtype))
         seconds = []
@@ -270,7 +280,8 @@ def bench_sds(args) -> dict:
                 seconds.append(time.perf_counter() - start)
     peak = (torch.cuda.max_memory_allocated(device) / 2 ** 30 if device.type == "cuda"
             else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20)
-    return {"device": device_name(device), "prior": args.prior, "dtype": str(dtype).replace("torch.", ""),
+    return {"device": device_name(device), "prior": args.prior, "width_divisor": args.width_divisor,
+            "model": args.model, "dtype": str(dtype).replace("torch.", ""),
             "frames": args.frames, "glyph": args.glyph, "sculpting": args.with_shape,
             "median_s": statistics.median(seconds), "min_s": min(seconds),
             "steps_1000_min": statistics.median(seconds) * 1000 / 60,
@@ -285,14 +296,114 @@ def run_sds(args) -> int:
         return 2
     report = bench_sds(args)
     if not args.json:
-        print(f"{report['prior']} prior on {report['device']} ({report['dtype']}), {report['frames']} frames of "
-              f"{report['glyph']}: {report['median_s']:.3f} s per step (median), 1000 steps ≈ "
+        narrowed = f" at 1/{report['width_divisor']} width" if report["width_divisor"] > 1 else ""
+        print(f"{report['prior']} prior{narrowed} on {report['device']} ({report['dtype']}), "
+              f"{report['frames']} frames of {report['glyph']}: {report['median_s']:.3f} s per step (median), 1000 steps ≈ "
               f"{report['steps_1000_min']:.1f} min, peak {report['peak_memory_gb']:.2f} GB ({report['peak_memory_is']})")
     print(json.dumps(report, indent=2 if args.json else None))
     return 0
 
 
-def main(argv=None) -> int:
+# -- gpu-check: every goal of a GPU day in one table --------------------------------------------
+
+JOB_STEPS = {"cuda": 50, "cpu": 10}  # the real-weights run: a whole job (previews and checkpoints included)
+
+
+def bench_job(model: str | None, device: str, steps: int, frames: int) -> dict:
+    """A `steps`-step job through `run_job`, on `model` (the tiny random pipeline without one)."""
+    import io
+    import resource
+
+    from sds_backend.jobs import make_job
+    from sds_backend.priors import write_tiny_pipeline
+    from sds_backend.protocol import parse_event
+    from sds_backend.runner import EXIT_DONE, run_job
+
+    gc.collect()
+    with tempfile.TemporaryDirectory() as folder:
+        model = model or str(write_tiny_pipeline(Path(folder) / "tiny"))
+        # sculpting joins halfway, so both phases are timed
+        make_job(Path(folder) / "job", "a letter kicking a ball", "K",
+                 settings={"prior": {"kind": "diffusion", "model": model}, "device": device, "steps": steps,
+                           "frames": frames, "motion_only_steps": steps // 2})
+        if device == "cuda":
+            torch.cuda.empty_cache()
+            torch.cuda.reset_peak_memory_stats()
+        stream = io.StringIO()
+        code = run_job(Path(folder) / "job", stream=stream)
+    events = [e for e in map(parse_event, stream.getvalue().splitlines()) if e]
+    if code != EXIT_DONE:
+        raise RuntimeError(f"the {steps}-step job failed (exit {code}): {events[-1].get('message')}")
+    elapsed = [e["elapsed_s"] for e in events if e["event"] == "step"]
+    peak = (torch.cuda.max_memory_allocated() / 2 ** 30 if device == "cuda"
+            else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20)
+    return {"steps": steps, "frames": frames, "median_s": statistics.median(np.diff(elapsed)),
+            "peak_memory_gb": peak}
+
+
+def gpu_check(model: str | None) -> dict:
+    """The raster benchmark, the full-size SDS benchmark (fp16) with and without sculpting, and a
+    50-step real-weights job if `model` is given, each figure beside its goal. Without CUDA: the same
+    code on the CPU with fewer frames, repeats and steps, the SDS benchmarks at 1/16 width and the job
+    on the tiny pipeline, and no goal is judged."""
+    cuda = torch.cuda.is_available()
+    device = "cuda" if cuda else "cpu"
+    parser = build_parser()
+    # on 2 CPU cores each of these takes about a minute; on a GPU they run at the goals' sizes
+    raster_flags = [] if cuda else ["--frames", "4", "--repeats", "5", "--baseline-repeats", "1"]
+    raster = bench_raster(parser.parse_args(["raster", "--device", device, *raster_flags]))
+    sds_flags = [] if cuda else ["--width-divisor", "16", "--frames", "4", "--warmup", "0", "--repeats", "1"]
+    sds = {shape: bench_sds(parser.parse_args(["sds", "--device", device, "--prior", "random_full", *sds_flags,
+                                               *(["--with-shape"] if shape else [])]))
+           for shape in (False, True)}
+    goal_s, goal_gb = SDS_GOALS["cuda"]["median_s"], SDS_GOALS["cuda"]["peak_memory_gb"]
+    width = "" if cuda else " at 1/16 width"
+    rows = [(f"raster: {raster['frames']} frames at {raster['canvas'][0]}², forward + backward",
+             raster["rows"][0]["median_s"] * 1e3, "ms", RASTER_GOALS["median_s"]["cuda"] * 1e3)]
+    for shape, report in sds.items():
+        what = (f"SDS ModelScope size{width}, {report['frames']} frames, {report['dtype']}, "
+                f"{'sculpting' if shape else 'motion only'}")
+        rows += [(f"{what}: per step", report["median_s"], "s", goal_s),
+                 (f"{what}: peak memory", report["peak_memory_gb"], "GB", goal_gb)]
+    job = None
+    if cuda and model is None:
+        rows.append((f"real weights, {JOB_STEPS['cuda']}-step job: skipped (no model folder given)", None, "", None))
+    else:
+        job = bench_job(model if cuda else None, device, JOB_STEPS[device], frames=16 if cuda else 4)
+        what = (f"real weights, {job['steps']}-step job" if cuda
+                else f"tiny random pipeline, {job['steps']}-step job, {job['frames']} frames")
+        rows += [(f"{what}: per step", job["median_s"], "s", goal_s),
+                 (f"{what}: peak memory", job["peak_memory_gb"], "GB", goal_gb)]
+    return {"cuda": cuda, "device": device_name(torch.device(device)), "torch": torch.__version__, "model": model,
+            "rows": [{"check": check, "figure": figure, "unit": unit, "goal": goal,
+                      "met": None if not cuda or figure is None else figure <= goal}
+                     for check, figure, unit, goal in rows],
+            "raster": raster, "sds": list(sds.values()), "job": job}
+
+
+def print_gpu_check_table(report: dict) -> None:
+    if not report["cuda"]:
+        print(f"no CUDA: this torch ({report['torch']}) sees no GPU, so the GPU goals are not judged; the same "
+              "code ran on the CPU at reduced size (memory on the CPU: process peak RSS so far)"
+              + ("; the model folder is only run on a GPU" if report["model"] else ""))
+    print(f"gpu-check on {report['device']}, torch {report['torch']}")
+    print(f"{'check':<80}{'figure':>12}{'goal':>12}  met")
+    for row in report["rows"]:
+        figure = "" if row["figure"] is None else f"{row['figure']:.3f} {row['unit']}"
+        goal = "" if row["goal"] is None else f"≤ {row['goal']:g} {row['unit']}"
+        met = {None: "-", True: "yes", False: "NO"}[row["met"]]
+        print(f"{row['check']:<80}{figure:>12}{goal:>12}  {met}")
+
+
+def run_gpu_check(args) -> int:
+    report = gpu_check(args.model)
+    if not args.json:
+        print_gpu_check_table(report)
+    print(json.dumps(report, indent=2 if args.json else None))
+    return 0 if all(row["met"] is not False for row in report["rows"]) else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m sds_backend.bench", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     raster = commands.add_parser("raster", help="the rasterizer against a soft-SDF baseline")
@@ -312,7 +423,11 @@ def main(argv=None) -> int:
     sds = commands.add_parser("sds", help="seconds per optimisation step and peak memory")
     sds.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     sds.add_argument("--prior", choices=("diffusion", "random_full"), default="diffusion",
-                     help="diffusion: the tiny random pipeline; random_full: ModelScope's size (GPU)")
+                     help="diffusion: the tiny random pipeline (or --model); random_full: ModelScope's "
+                          "architecture with random weights")
+    sds.add_argument("--model", default=None, help="with --prior diffusion: this pipeline folder (real weights)")
+    sds.add_argument("--width-divisor", type=int, default=1,
+                     help="with --prior random_full: every width divided by this (gpu-check uses 16 on a CPU)")
     sds.add_argument("--json", action="store_true")
     sds.add_argument("--glyph", default="K")
     sds.add_argument("--frames", type=int, default=16)
@@ -320,7 +435,15 @@ def main(argv=None) -> int:
     sds.add_argument("--warmup", type=int, default=3)
     sds.add_argument("--repeats", type=int, default=10)
     sds.set_defaults(run=run_sds)
-    args = parser.parse_args(argv)
+    check = commands.add_parser("gpu-check", help="every GPU goal in one table (on the CPU, at reduced size)")
+    check.add_argument("--model", default=None, help="a real-weights pipeline folder for the 50-step run")
+    check.add_argument("--json", action="store_true")
+    check.set_defaults(run=run_gpu_check)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     return args.run(args)
 
 

@@ -9,6 +9,7 @@ random pipeline the tests write with `save_pretrained`, so tests exercise the re
 from __future__ import annotations
 
 import gc
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -98,8 +99,7 @@ class DiffusionPrior(VideoPrior):
         self.device, self.dtype = self.unet.device, self.unet.dtype
         self.guidance_scale = guidance_scale
         self.timestep_range = timestep_range
-        vae_scale = 2 ** (len(self.vae.config.block_out_channels) - 1)
-        self.resolution = resolution or self.unet.config.sample_size * vae_scale
+        self.resolution = resolution or model_resolution(self.unet.config, self.vae.config)
         self.scaling_factor = self.vae.config.scaling_factor
         self.alphas_cumprod = self.scheduler.alphas_cumprod.to(self.device, torch.float32)
         self.text_embeddings = self._encode(components, caption)
@@ -176,7 +176,7 @@ def _byte_vocabulary() -> dict[str, int]:
 
 def write_tiny_pipeline(folder) -> Path:
     """A randomly initialised, tiny text-to-video pipeline saved exactly as the real one is laid out."""
-    from diffusers import AutoencoderKL, DDIMScheduler, TextToVideoSDPipeline, UNet3DConditionModel
+    from diffusers import AutoencoderKL, DDIMScheduler, UNet3DConditionModel
     from transformers import CLIPTextConfig, CLIPTextModel, CLIPTokenizer
 
     _quiet_libraries()
@@ -195,31 +195,68 @@ def write_tiny_pipeline(folder) -> Path:
                         sample_size=32, norm_num_groups=4)
     scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
                               clip_sample=False, set_alpha_to_one=False)
-    pipe = TextToVideoSDPipeline(vae=vae, text_encoder=text_encoder, tokenizer=tokenizer, unet=unet, scheduler=scheduler)
+    return save_pipeline(DiffusionComponents(tokenizer, text_encoder, vae, unet, scheduler), folder)
+
+
+def save_pipeline(components: DiffusionComponents, folder) -> Path:
+    """`components` saved as the released pipeline is laid out, for `load_components` to read back."""
+    from diffusers import TextToVideoSDPipeline
+
+    pipe = TextToVideoSDPipeline(vae=components.vae, text_encoder=components.text_encoder,
+                                 tokenizer=components.tokenizer, unet=components.unet, scheduler=components.scheduler)
     pipe.save_pretrained(folder)
     return Path(folder)
 
 
-def random_full_components(device: torch.device, dtype: torch.dtype) -> DiffusionComponents:
-    """ModelScope 1.7b's architecture with random weights, for time and memory benchmarks.
+CONFIGS_DIR = Path(__file__).resolve().parent / "configs"
+# The config entries that are widths (channels, heads, norm groups): dividing all of them by one number
+# keeps every block, the sample size and the per-head width, and so the resolution and latent size.
+WIDTH_KEYS = {"unet": ("block_out_channels", "cross_attention_dim", "attention_head_dim", "norm_num_groups"),
+              "vae": ("block_out_channels", "norm_num_groups"),
+              "text_encoder": ("hidden_size", "intermediate_size", "num_attention_heads", "projection_dim")}
 
-    UNet3DConditionModel's defaults are ModelScope's UNet; the VAE is Stable Diffusion 1.x's and the
-    text encoder the 1024-wide OpenCLIP ViT-H/14 text tower, as in the released pipeline.
+
+def modelscope_configs(width_divisor: int = 1) -> dict[str, dict]:
+    """ModelScope 1.7b's UNet, VAE and text-encoder configs as shipped in `configs/` (see its README),
+    each width divided by `width_divisor`: the same architecture, narrower, for runs on a CPU."""
+    configs = {name: json.loads((CONFIGS_DIR / f"{name}.json").read_text()) for name in WIDTH_KEYS}
+    for name, keys in WIDTH_KEYS.items():
+        for key in keys:
+            value = configs[name][key]
+            values = value if isinstance(value, list) else [value]
+            if any(v % width_divisor for v in values):
+                raise ValueError(f"width_divisor {width_divisor} does not divide {name} {key} {value}")
+            narrowed = [v // width_divisor for v in values]
+            configs[name][key] = narrowed if isinstance(value, list) else narrowed[0]
+    return configs
+
+
+def model_resolution(unet_config, vae_config) -> int:
+    """The model's own frame size in pixels: the UNet's latent sample size times the VAE's downscale."""
+    if unet_config.sample_size is None:
+        raise PriorError("the UNet config has no sample_size, so the model's resolution is unknown; "
+                         "set model_resolution in the job")
+    return unet_config.sample_size * 2 ** (len(vae_config.block_out_channels) - 1)
+
+
+def random_full_components(device: torch.device, dtype: torch.dtype, width_divisor: int = 1) -> DiffusionComponents:
+    """ModelScope 1.7b's architecture with random weights, for time and memory benchmarks and tests.
+
+    Built from the shipped configs by `from_config`, as `from_pretrained` builds the real models, directly
+    on `device` (the meta device included: shapes and parameter counts without memory).
     """
     from diffusers import AutoencoderKL, DDIMScheduler, UNet3DConditionModel
     from transformers import CLIPTextConfig, CLIPTextModel, CLIPTokenizer
 
+    _quiet_libraries()
+    configs = modelscope_configs(width_divisor)
     torch.manual_seed(0)
     with torch.device(device):
-        unet = UNet3DConditionModel().to(dtype)
-        vae = AutoencoderKL(block_out_channels=(128, 256, 512, 512), layers_per_block=2, latent_channels=4,
-                            down_block_types=["DownEncoderBlock2D"] * 4, up_block_types=["UpDecoderBlock2D"] * 4,
-                            sample_size=256).to(dtype)
-        text_encoder = CLIPTextModel(CLIPTextConfig(vocab_size=49408, hidden_size=1024, intermediate_size=4096,
-                                                    num_attention_heads=16, num_hidden_layers=23,
-                                                    hidden_act="gelu", projection_dim=1024)).to(dtype)
-    vocab = _byte_vocabulary()
-    tokenizer = CLIPTokenizer(vocab=vocab, merges=[], model_max_length=77)
+        unet = UNet3DConditionModel.from_config(configs["unet"]).to(dtype)
+        vae = AutoencoderKL.from_config(configs["vae"]).to(dtype)
+        text_encoder = CLIPTextModel(CLIPTextConfig.from_dict(configs["text_encoder"])).to(dtype)
+    tokenizer = CLIPTokenizer(vocab=_byte_vocabulary(), merges=[],
+                              model_max_length=configs["text_encoder"]["max_position_embeddings"])
     scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
                               clip_sample=False, set_alpha_to_one=False)
     for module in (text_encoder, vae, unet):
