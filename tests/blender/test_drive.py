@@ -127,3 +127,28 @@ def test_remove_drive_frees_the_sliders(bpy):
     np.testing.assert_array_equal(slider_values(obj), 0.0)
     assert bpy.ops.mkt.reset_modes.poll()
 
+
+
+def test_the_largest_letters_drivers_fit_blenders_limit_at_any_drive(bpy):
+    """W: 4 parts, 21 modes, 3 harmonics, every amplitude and phase with as many digits as floats
+    carry, a far start frame and a fast speed: every expression stays simple, valid and short."""
+    obj, _ = modal_letter(bpy, body="W")
+    letter = obj.modal_letter
+    assert len(letter.modes) == 21
+    rng = np.random.default_rng(3)
+    for preset in PRESETS:
+        assert bpy.ops.mkt.apply_preset(preset=preset) == {'FINISHED'}
+        assert all(fc.driver.is_simple_expression and len(fc.driver.expression) <= 255 for fc in drivers(obj))
+    letter.start_frame, letter.speed, letter.loop_frames = -987654, 7, 479
+    for mode in letter.modes:
+        mode.amplitudes = -rng.uniform(10, 60, 3) / 3.0  # 1/3: a float's every digit
+    for part in letter.parts:
+        part.phase = -rng.uniform(1, 3) / 7.0
+    letter.whole_phase = -2.0 / 3.0
+    assert bpy.ops.mkt.apply_drive() == {'FINISHED'}
+    expressions = [fc.driver.expression for fc in drivers(obj)]
+    assert len(expressions) == 21 and max(map(len, expressions)) <= 255 - 20  # room to spare
+    assert all(fc.driver.is_simple_expression and fc.driver.is_valid for fc in drivers(obj))
+    bpy.context.scene.frame_set(5)
+    # ten significant digits a million frames from the start: 2e-5 of a slider, 3e-4 px
+    np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 5), atol=1e-4)
