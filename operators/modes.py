@@ -45,6 +45,10 @@ class ModalCurveOperator:
         if obj is None:
             cls.poll_message_set(NOT_MODAL)
             return False
+        reason = _uneditable(obj)
+        if reason:  # what an operator wrote there would be gone after save and reload
+            cls.poll_message_set(reason)
+            return False
         for test, message in ((has_current_basis, OUTDATED), *cls.checks):
             if not test(obj):
                 cls.poll_message_set(message.format(name=obj.name))
@@ -52,18 +56,21 @@ class ModalCurveOperator:
         return True
 
     def refused(self, obj) -> bool:
-        """Whether `obj` no longer matches its stored basis (a shape key deleted, renamed or moved, its
-        points edited, its record damaged), reported with what to do. Every execute asks first, before
-        it writes anything."""
-        problem = letter_matches_basis(obj)
+        """Whether `obj` is linked, or no longer matches its stored basis (a shape key deleted, renamed
+        or moved, its points edited, its record damaged), reported with what to do. Every execute
+        asks first, before it writes anything."""
+        problem = _uneditable(obj) or letter_matches_basis(obj)
         if problem:
             self.report({'ERROR'}, problem)
         return problem is not None
 
 
 def _uneditable(obj):
-    if obj.library is not None:
-        return f"'{obj.name}' is linked from {obj.library.filepath}; make it local first (Object > Relations)"
+    """Why the object or its data cannot keep an edit (linked from a library, or an override)."""
+    for block in (obj, obj.data):
+        if block is not None and block.library is not None:
+            return (f"'{block.name}' is linked from {block.library.filepath}; make it local first "
+                    "(Object > Relations > Make Local)")
     if obj.override_library is not None:
         return f"'{obj.name}' is a library override; make it local first (Object > Library Override)"
     return None

@@ -142,3 +142,38 @@ def test_a_curve_from_an_older_version_asks_for_compute_modes_again(bpy):
     assert sys.modules[harness.PACKAGE].panels.overlay.parts_geometry(obj) is None
     assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
     assert bpy.context.active_object.modal_letter["basis"]["version"] == 2
+
+
+def _linked_modal_curve(bpy, tmp_path):
+    harness.text_object("K")
+    assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
+    assert bpy.ops.mkt.apply_preset(preset='wave') == {'FINISHED'}
+    curve = bpy.context.active_object
+    name = curve.name
+    collection = bpy.data.collections.new("Letters")
+    collection.objects.link(curve)
+    path = tmp_path / "modal_library.blend"
+    bpy.data.libraries.write(str(path), {collection})
+    bpy.ops.wm.read_homefile(use_empty=True)
+    with bpy.data.libraries.load(str(path), link=True) as (source, target):
+        target.collections = ["Letters"]
+    linked = target.collections[0].objects[name]
+    bpy.context.scene.collection.objects.link(linked)
+    bpy.context.view_layer.objects.active = linked
+    return linked
+
+
+@pytest.mark.parametrize("local_object", [False, True])
+def test_a_linked_modal_curve_is_not_driven_in_vain(bpy, tmp_path, local_object):
+    obj = _linked_modal_curve(bpy, tmp_path)
+    if local_object:  # the object made local, its curve (and shape keys) still the library's
+        obj = obj.make_local()
+        bpy.context.view_layer.objects.active = obj
+        assert obj.library is None and obj.data.library is not None
+    for name in ("apply_preset", "apply_drive", "remove_drive", "bake_drive", "setup_render"):
+        operator = getattr(bpy.ops.mkt, name)
+        assert not operator.poll(), name
+        before = snapshot(bpy)
+        with pytest.raises(RuntimeError, match="is linked from .*modal_library.blend; make it local first"):
+            operator()
+        assert snapshot(bpy) == before
