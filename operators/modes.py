@@ -67,12 +67,12 @@ class ModalCurveOperator:
 
 def _uneditable(obj):
     """Why the object or its data cannot keep an edit (linked from a library, or an override)."""
+    if obj.override_library is not None:
+        return f"'{obj.name}' is a library override; make it local first (Object > Library Override)"
     for block in (obj, obj.data):
         if block is not None and block.library is not None:
             return (f"'{block.name}' is linked from {block.library.filepath}; make it local first "
                     "(Object > Relations > Make Local)")
-    if obj.override_library is not None:
-        return f"'{obj.name}' is a library override; make it local first (Object > Library Override)"
     return None
 
 

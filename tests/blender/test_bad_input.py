@@ -86,10 +86,12 @@ def test_a_font_file_that_is_gone(bpy, tmp_path):
     refused(bpy, r"The font file of 'DejaVu Sans Book' is missing \(.*Gone.ttf\).*pack it")
 
 
-def _library(bpy, tmp_path):
-    text = harness.text_object("K", name="Shared")
+def _library(bpy, tmp_path, shared=None):
+    """A collection holding `shared` (a new text "Shared" by default), written to a library and
+    linked into an empty file."""
+    shared = shared or harness.text_object("K", name="Shared")
     collection = bpy.data.collections.new("Letters")
-    collection.objects.link(text)
+    collection.objects.link(shared)
     path = tmp_path / "library.blend"
     bpy.data.libraries.write(str(path), {collection})
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -148,16 +150,8 @@ def _linked_modal_curve(bpy, tmp_path):
     harness.text_object("K")
     assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
     assert bpy.ops.mkt.apply_preset(preset='wave') == {'FINISHED'}
-    curve = bpy.context.active_object
-    name = curve.name
-    collection = bpy.data.collections.new("Letters")
-    collection.objects.link(curve)
-    path = tmp_path / "modal_library.blend"
-    bpy.data.libraries.write(str(path), {collection})
-    bpy.ops.wm.read_homefile(use_empty=True)
-    with bpy.data.libraries.load(str(path), link=True) as (source, target):
-        target.collections = ["Letters"]
-    linked = target.collections[0].objects[name]
+    name = bpy.context.active_object.name
+    linked = _library(bpy, tmp_path, bpy.context.active_object).objects[name]
     bpy.context.scene.collection.objects.link(linked)
     bpy.context.view_layer.objects.active = linked
     return linked
@@ -174,6 +168,6 @@ def test_a_linked_modal_curve_is_not_driven_in_vain(bpy, tmp_path, local_object)
         operator = getattr(bpy.ops.mkt, name)
         assert not operator.poll(), name
         before = snapshot(bpy)
-        with pytest.raises(RuntimeError, match="is linked from .*modal_library.blend; make it local first"):
+        with pytest.raises(RuntimeError, match="is linked from .*library.blend; make it local first"):
             operator()
         assert snapshot(bpy) == before
