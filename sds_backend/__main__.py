@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from . import protocol
@@ -37,7 +36,8 @@ def main(argv=None) -> int:
             print(f"job valid: {job['letter']!r}, {len(job['basis']['modes'])} modes, {result_note}")
         elif args.command == "new":
             from .jobs import make_job
-            make_job(args.job_dir, args.caption, args.letter, args.font, json.loads(args.settings))
+            settings = protocol.parse_json(args.settings, "--settings")
+            make_job(args.job_dir, args.caption, args.letter, args.font, settings)
             print(f"wrote {args.job_dir}/{protocol.JOB_FILE}")
         else:
             from .priors import write_tiny_pipeline

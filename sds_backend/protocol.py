@@ -23,6 +23,7 @@ import copy
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 PROTOCOL_VERSION = 1
@@ -73,51 +74,245 @@ DEFAULT_SETTINGS = {
 
 
 class ProtocolError(ValueError):
-    """A job or result that does not follow the protocol; the message says what and how to fix it."""
+    """A job or result that does not follow the protocol; the message names the field by its path
+    (`settings.guidance_scale`, `basis.modes[3].name`) and says how to fix it."""
+
+
+# -- limits -----------------------------------------------------------------------------------
+# Stated bounds, each far beyond what the method uses (the paper's value in brackets), so that a
+# typo or a hostile file is refused when the job is checked rather than by memory or a traceback
+# hours into the run.
+MAX_STEPS = 100_000  # [1000]: a hundred times the paper's schedule
+MAX_FRAMES = 128  # [16, what the video model was trained on]: time and memory grow with the frames
+MAX_CANVAS = 2048  # [320]: the rasterizer's memory grows with frames × canvas²
+MAX_MODEL_RESOLUTION = 1024  # [256, ModelScope's own]: the UNet's memory grows with its square
+MIN_MODEL_RESOLUTION = 8  # the VAE downscales 8×: a smaller frame has no latent pixel
+MAX_HARMONICS = 16  # [3]
+MAX_SPEED = 16  # [1]: loops' cycles; above half the frames a cycle aliases into a slower one
+MAX_SEED = 2**31 - 1  # Blender keeps the seed in a 32-bit IntProperty
+TIMESTEPS = 1000  # the video models' training timesteps, 0 … 999
+MAX_GUIDANCE_SCALE = 100  # [30]
+MAX_LEARNING_RATE = 10  # [0.3 px per step, the largest]: Adam moves a parameter about this far per step
+MAX_LOSS_WEIGHT = 1_000_000  # [2000, the largest]
+MAX_EIGENMODES_PER_PART = 16  # [2; 4 in the paper's ablation]
+MAX_MAGNITUDE = 1_000_000  # coordinates (px), displacements, the amplitude map, a target drive: float32
+# (the optimizer's) still resolves 1/16 there
+MAX_CAPTION_BYTES = 1000  # the text encoder reads only the first 77 tokens
+MAX_LETTER_BYTES = 16  # one glyph: a character, or a few code points of a decomposed one
+MAX_NAME_BYTES = 63  # Blender's names (shape keys, parts) hold 63 bytes
+MAX_MODEL_BYTES = 4096  # a model folder or hub id: Linux's longest path
+
+
+# -- field checks: every message names the field by its path ---------------------------------
+def _shown(value) -> str:
+    """`value` as its JSON reads, short and printable (a NUL or a lone surrogate escaped)."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value) if value.bit_length() <= 64 else f"a {value.bit_length()}-bit whole number"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "NaN"
+        return ("-Infinity" if value < 0 else "Infinity") if math.isinf(value) else repr(value)
+    if isinstance(value, str):
+        text = "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in value[:40])
+        return f'"{text}{"…" if len(value) > 40 else ""}"'
+    if isinstance(value, list):
+        if len(value) <= 4 and not any(isinstance(v, (list, dict)) for v in value):
+            return f"[{', '.join(_shown(v) for v in value)}]"
+        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
+    if isinstance(value, dict):
+        return "an object"
+    return f"a Python {type(value).__name__}"
+
+
+def _bound(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def _is_finite_number(value) -> bool:
+    """A finite JSON number: True and False are ints in Python, never numbers in a job (and an int
+    too large for a float is finite, not an OverflowError)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and \
+        (isinstance(value, int) or math.isfinite(value))
+
+
+def _number(low=-math.inf, high=math.inf, *, whole=False, above_low=False, note=""):
+    """A check of one number field: finite, whole if asked, within [low, high] (or (low, high])."""
+    if whole:
+        want = f"a whole number from {_bound(low)} to {_bound(high)}"
+    elif above_low:
+        want = f"a finite number above {_bound(low)} and at most {_bound(high)}"
+    else:
+        want = f"a finite number between {_bound(low)} and {_bound(high)}"
+
+    def check(value, path):
+        if not (_is_finite_number(value) and (isinstance(value, int) or not whole)
+                and (value > low if above_low else value >= low) and value <= high):
+            raise ProtocolError(f"{path} must be {want}{note}, got {_shown(value)}")
+    return check
+
+
+_magnitude = _number(-MAX_MAGNITUDE, MAX_MAGNITUDE)
+_coordinate = _number(-MAX_MAGNITUDE, MAX_MAGNITUDE, note=" px")
+
+
+def _flag(value, path):
+    if not isinstance(value, bool):
+        raise ProtocolError(f"{path} must be true or false, got {_shown(value)}")
+
+
+def _choice(*options):
+    def check(value, path):
+        if not (isinstance(value, str) and value in options):
+            raise ProtocolError(f"{path} must be one of {', '.join(options)}, got {_shown(value)}")
+    return check
+
+
+_UNREADABLE_CHARACTER = re.compile("[\x00-\x1f\x7f-\x9f\ud800-\udfff]")  # control characters, surrogates
+
+
+def _text(max_bytes: int, hint: str):
+    """Non-empty text of at most `max_bytes` UTF-8 bytes, every character one Blender and the text
+    encoder read whole (a NUL cuts a C string, a lone surrogate has no UTF-8)."""
+    def check(value, path):
+        if not isinstance(value, str):
+            raise ProtocolError(f"{path} must be text, got {_shown(value)}; {hint}")
+        bad = _UNREADABLE_CHARACTER.search(value)
+        if bad:
+            what = "a lone surrogate (half a UTF-16 pair)" if "\ud800" <= bad.group() <= "\udfff" \
+                else "a control character"
+            raise ProtocolError(f"{path} holds {what} U+{ord(bad.group()):04X} at character {bad.start()}; "
+                                "remove it")
+        if not value.strip():
+            raise ProtocolError(f"{path} is empty; {hint}")
+        if len(value.encode("utf-8")) > max_bytes:
+            raise ProtocolError(f"{path} is {len(value.encode('utf-8'))} bytes long in UTF-8, more than the "
+                                f"{max_bytes} it may have; shorten it")
+    return check
+
+
+def _optional(check):
+    def optional(value, path):
+        if value is not None:
+            check(value, path)
+    return optional
+
+
+def _object(value, path: str, keys) -> dict:
+    """`value` as an object holding `keys` (others are allowed: a newer writer's additions)."""
+    if not isinstance(value, dict):
+        raise ProtocolError(f"{path} must be an object holding {', '.join(keys)}, got {_shown(value)}")
+    for key in keys:
+        if key not in value:
+            raise ProtocolError(f"{path} lacks {key!r}")
+    return value
+
+
+def _list(value, path: str, what: str, length: int | None = None) -> list:
+    if not isinstance(value, list) or not value or (length is not None and len(value) != length):
+        size = f"{length} " if length is not None else "a non-empty list of "
+        raise ProtocolError(f"{path} must be {size}{what}, got {_shown(value)}")
+    return value
+
+
+def _matrix(value, path: str, rows: int, columns: int, element=_magnitude) -> list:
+    for i, row in enumerate(_list(value, path, f"rows of {columns} numbers", rows)):
+        for j, v in enumerate(_list(row, f"{path}[{i}]", "numbers", columns)):
+            element(v, f"{path}[{i}][{j}]")
+    return value
+
+
+def _timestep_range(value, path):
+    low, high = _list(value, path, "whole numbers [low, high]", 2)
+    for i, t in enumerate(value):
+        _number(0, TIMESTEPS - 1, whole=True)(t, f"{path}[{i}]")
+    if not low < high:
+        raise ProtocolError(f"{path} must satisfy 0 ≤ low < high < {TIMESTEPS}, got {_shown(value)}")
+
+
+_steps = _number(1, MAX_STEPS, whole=True)
+_step_count = _number(0, MAX_STEPS, whole=True)
+_learning_rate = _number(0, MAX_LEARNING_RATE, above_low=True)
+_loss_weight = _number(0, MAX_LOSS_WEIGHT)
+
+# One rule per setting, in DEFAULT_SETTINGS' shape: validate, run and Blender all check through it.
+SETTINGS_RULES = {
+    "steps": _steps,
+    "motion_only_steps": _step_count,
+    "seed": _number(0, MAX_SEED, whole=True),
+    "frames": _number(1, MAX_FRAMES, whole=True),
+    "canvas": _number(1, MAX_CANVAS, whole=True),
+    "harmonics": _number(1, MAX_HARMONICS, whole=True),
+    "speed": _number(1, MAX_SPEED, whole=True),
+    "a_max": _number(0, MAX_CANVAS, above_low=True, note=" canvas pixels"),
+    "guidance_scale": _number(0, MAX_GUIDANCE_SCALE),
+    "timestep_range": _timestep_range,
+    "model_resolution": _optional(_number(MIN_MODEL_RESOLUTION, MAX_MODEL_RESOLUTION, whole=True,
+                                          note=" (or null for the model's own)")),
+    "learning_rates": {
+        "amplitude": _learning_rate, "phase": _learning_rate, "motion_warmup": _step_count,
+        "motion_final_fraction": _number(0, 1),
+        "shape": _learning_rate, "shape_final": _learning_rate, "shape_warmup": _step_count,
+    },
+    "loss_weights": {"sds": _loss_weight, "perceptual": _loss_weight, "conformal": _loss_weight,
+                     "edge": _loss_weight},
+    "frozen_shape": _flag,
+    "free_drive": _flag,
+    "basis_options": {"orthogonalize": _flag, "global_only": _flag,
+                      "eigenmodes_per_part": _number(0, MAX_EIGENMODES_PER_PART, whole=True)},
+    "prior": {
+        "kind": _choice(*PRIOR_KINDS),
+        "model": _text(MAX_MODEL_BYTES, "give a local model folder or a Hugging Face id"),
+        "allow_download": _flag,
+        "target": _optional(lambda value, path: _object(value, path, ("amplitudes", "phases"))),
+    },
+    "device": _choice("auto", "cpu", "cuda"),
+    "dtype": _choice("auto", "float16", "float32"),
+    "preview_every": _steps,
+    "checkpoint_every": _steps,
+}
+
+
+def _check_by_rules(rules, value, path: str) -> None:
+    if isinstance(rules, dict):
+        _object(value, path, rules)
+        for key, rule in rules.items():
+            _check_by_rules(rule, value[key], f"{path}.{key}")
+    else:
+        rules(value, path)
 
 
 # -- settings ---------------------------------------------------------------------------------
 def merge_settings(overrides: dict | None) -> dict:
-    """Defaults with `overrides` applied; an unknown key is an error, not silently ignored."""
+    """Defaults with `overrides` applied and checked; an unknown key is an error, not silently ignored."""
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ProtocolError(f'settings must be an object of settings to override, e.g. {{"steps": 200}}, '
+                            f"got {_shown(overrides)}")
     merged = copy.deepcopy(DEFAULT_SETTINGS)
 
     def apply(base: dict, new: dict, path: str):
         for key, value in new.items():
             if key not in base:
-                raise ProtocolError(f"unknown setting {path}{key!r}; known: {', '.join(sorted(base))}")
+                where = f"settings.{path[:-1]}" if path else "settings"
+                raise ProtocolError(f"unknown setting {path}{key!r}; {where} holds {', '.join(sorted(base))}")
             if isinstance(base[key], dict) and isinstance(value, dict):
                 apply(base[key], value, f"{path}{key}.")
             else:
                 base[key] = value
 
     apply(merged, overrides or {}, "")
+    _check_settings(merged)
     return merged
 
 
 def _check_settings(s: dict) -> None:
-    def positive_int(name, value):
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise ProtocolError(f"setting {name} must be a whole number ≥ 1, got {value!r}")
-
-    for name in ("steps", "frames", "canvas", "harmonics", "speed", "preview_every", "checkpoint_every"):
-        positive_int(name, s[name])
-    if s["model_resolution"] is not None:
-        positive_int("model_resolution", s["model_resolution"])
-    if not isinstance(s["motion_only_steps"], int) or s["motion_only_steps"] < 0:
-        raise ProtocolError("setting motion_only_steps must be a whole number ≥ 0")
-    lo, hi = s["timestep_range"]
-    if not (0 <= lo < hi < 1000):
-        raise ProtocolError(f"timestep_range must satisfy 0 ≤ low < high < 1000, got {s['timestep_range']}")
-    if s["prior"]["kind"] not in PRIOR_KINDS:
-        raise ProtocolError(f"prior.kind must be one of {PRIOR_KINDS}, got {s['prior']['kind']!r}")
-    if s["prior"]["kind"] == "target" and not s["prior"]["target"]:
-        raise ProtocolError("prior.kind 'target' needs prior.target with the known drive's amplitudes and phases")
-    if s["device"] not in ("auto", "cpu", "cuda"):
-        raise ProtocolError(f"device must be auto, cpu or cuda, got {s['device']!r}")
-    if s["dtype"] not in ("auto", "float16", "float32"):
-        raise ProtocolError(f"dtype must be auto, float16 or float32, got {s['dtype']!r}")
-    if not (isinstance(s["a_max"], (int, float)) and s["a_max"] > 0):
-        raise ProtocolError("a_max must be a positive number of canvas pixels")
+    _check_by_rules(SETTINGS_RULES, s, "settings")
+    if s["prior"]["kind"] == "target" and s["prior"]["target"] is None:
+        raise ProtocolError("settings.prior.kind 'target' needs settings.prior.target with the known drive's "
+                            "amplitudes and phases")
 
 
 # -- jobs -------------------------------------------------------------------------------------
@@ -143,68 +338,119 @@ def new_job(*, caption: str, letter: str, contours, transform: dict, modes: list
     return job
 
 
-def _finite_points(points, what: str) -> int:
-    if not isinstance(points, list) or not points:
-        raise ProtocolError(f"{what} must be a non-empty list of [x, y] points")
-    for p in points:
-        if not (isinstance(p, list) and len(p) == 2 and all(isinstance(v, (int, float)) and math.isfinite(v) for v in p)):
-            raise ProtocolError(f"{what} holds a point that is not two finite numbers: {p!r}")
+def _points(points, path: str) -> int:
+    """A non-empty list of [x, y] points, each coordinate finite and within MAX_MAGNITUDE."""
+    for q, point in enumerate(_list(points, path, "[x, y] points")):
+        if not (isinstance(point, list) and len(point) == 2):
+            raise ProtocolError(f"{path}[{q}] must be a point [x, y], got {_shown(point)}")
+        _coordinate(point[0], f"{path}[{q}][0]")
+        _coordinate(point[1], f"{path}[{q}][1]")
     return len(points)
 
 
-def contour_sizes(contours, what: str = "outline") -> list[int]:
-    if not isinstance(contours, list) or not contours:
-        raise ProtocolError(f"{what} has no contours")
+def contour_sizes(contours, what: str = "outline.contours") -> list[int]:
+    """The control-point count of each closed cubic contour in `contours` (the field `what`)."""
     sizes = []
-    for k, c in enumerate(contours):
-        n = _finite_points(c, f"{what} contour {k}")
+    for k, contour in enumerate(_list(contours, what, "contours")):
+        n = _points(contour, f"{what}[{k}]")
         if n % 3 or n < 6:
-            raise ProtocolError(f"{what} contour {k} has {n} control points; a closed cubic contour "
+            raise ProtocolError(f"{what}[{k}] has {n} control points; a closed cubic contour "
                                 "has three per segment and at least two segments")
         sizes.append(n)
     return sizes
 
 
-def validate_job(job: dict) -> None:
-    if not isinstance(job, dict):
-        raise ProtocolError("job.json must hold a JSON object")
-    version = job.get("protocol")
-    if not isinstance(version, int):
-        raise ProtocolError("job.json has no protocol version; write it with sds_backend.protocol.new_job")
-    if version > PROTOCOL_VERSION:
-        raise ProtocolError(f"the job was written for protocol {version}, this backend speaks {PROTOCOL_VERSION}; "
+def _check_version(version, what: str) -> None:
+    whole = isinstance(version, int) and not isinstance(version, bool)
+    if whole and version > PROTOCOL_VERSION:
+        raise ProtocolError(f"the {what} was written for protocol {version}, this backend speaks {PROTOCOL_VERSION}; "
                             "update the backend (Set Up Backend in Blender, or pip install the newer version)")
-    for key in ("caption", "letter", "outline", "transform", "basis", "parts", "settings"):
-        if key not in job:
-            raise ProtocolError(f"job.json lacks {key!r}")
-    if not isinstance(job["caption"], str) or not job["caption"].strip():
-        raise ProtocolError("the caption is empty; describe the motion, e.g. 'a bird beating its wings'")
-    n_points = sum(contour_sizes(job["outline"]["contours"]))
-    modes, displacements = job["basis"]["modes"], job["basis"]["displacements"]
-    if not modes or len(displacements) != len(modes):
-        raise ProtocolError(f"the basis names {len(modes)} modes but holds {len(displacements)} displacement fields")
-    for m, field in zip(modes, displacements):
-        if _finite_points(field, f"mode {m.get('name')!r}") != n_points:
-            raise ProtocolError(f"mode {m.get('name')!r} has {len(field)} displacements for {n_points} control points")
-    _check_amplitude_map(job["basis"].get("amplitude_map"), len(modes))
-    names = job["parts"]["names"]
-    labels = job["parts"]["point_parts"]
-    if len(labels) != n_points or any(not (0 <= label < len(names)) for label in labels):
-        raise ProtocolError("parts.point_parts must give every control point a part index")
-    for m in modes:
-        if m.get("part") not in (*names, "whole"):
-            raise ProtocolError(f"mode {m.get('name')!r} belongs to unknown part {m.get('part')!r}")
-    _check_settings(job["settings"])
+    if not (whole and version == PROTOCOL_VERSION):
+        raise ProtocolError(f"protocol must be {PROTOCOL_VERSION}, the version this backend speaks, got "
+                            f"{_shown(version)}; write the {what} with sds_backend.protocol")
+
+
+def _unique_names(names: list, path_of) -> None:
+    seen = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            raise ProtocolError(f"{path_of(seen[name])} and {path_of(i)} are both {_shown(name)}; "
+                                "names must differ")
+        seen[name] = i
+
+
+_name = _text(MAX_NAME_BYTES, "name it (Blender keys and parts go by name)")
+_scale = _number(0, MAX_MAGNITUDE, above_low=True)
+
+
+def validate_job(job: dict) -> None:
+    """Check a job before anything runs or touches a scene. Raises ProtocolError naming the field
+    by its path; any JSON value in any field gives either a valid job or that error."""
+    if not isinstance(job, dict):
+        raise ProtocolError(f"job.json must hold a JSON object, got {_shown(job)}")
+    _check_version(job.get("protocol"), "job")
+    _object(job, "job.json", ("caption", "letter", "outline", "transform", "basis", "parts", "settings"))
+    _text(MAX_CAPTION_BYTES, "describe the motion, e.g. 'a bird beating its wings'")(job["caption"], "caption")
+    _text(MAX_LETTER_BYTES, "give the letter the outline draws")(job["letter"], "letter")
+
+    outline = _object(job["outline"], "outline", ("contours", "fill_rule"))
+    n_points = sum(contour_sizes(outline["contours"]))
+    _choice("nonzero")(outline["fill_rule"], "outline.fill_rule")
+    transform = _object(job["transform"], "transform", ("scale", "tx", "ty"))
+    _scale(transform["scale"], "transform.scale")
+    _coordinate(transform["tx"], "transform.tx")
+    _coordinate(transform["ty"], "transform.ty")
+
+    parts = _object(job["parts"], "parts", ("names", "point_parts"))
+    part_names = _list(parts["names"], "parts.names", "part names")
+    for i, name in enumerate(part_names):
+        _name(name, f"parts.names[{i}]")
+        if name == "whole":
+            raise ProtocolError(f"parts.names[{i}] is \"whole\", the name of the whole-letter modes' group; "
+                                "rename the part")
+    _unique_names(part_names, lambda i: f"parts.names[{i}]")
+    labels = parts["point_parts"]
+    if not isinstance(labels, list) or len(labels) != n_points:
+        raise ProtocolError(f"parts.point_parts must give every control point a part index: {n_points} whole "
+                            f"numbers for outline.contours' {n_points} points, got {_shown(labels)}")
+    part_index = _number(0, len(part_names) - 1, whole=True, note=" (an index into parts.names)")
+    for q, label in enumerate(labels):
+        part_index(label, f"parts.point_parts[{q}]")
+
+    basis = _object(job["basis"], "basis", ("modes", "displacements"))
+    modes = _list(basis["modes"], "basis.modes", "modes")
+    for i, mode in enumerate(modes):
+        _object(mode, f"basis.modes[{i}]", ("name", "part", "layer"))
+        _name(mode["name"], f"basis.modes[{i}].name")
+        _name(mode["layer"], f"basis.modes[{i}].layer")
+        if mode["part"] not in (*part_names, "whole"):
+            raise ProtocolError(f"basis.modes[{i}].part is {_shown(mode['part'])}, not one of parts.names or "
+                                "\"whole\"; recompute the modes")
+    _unique_names([m["name"] for m in modes], lambda i: f"basis.modes[{i}].name")
+    displacements = basis["displacements"]
+    if not isinstance(displacements, list) or len(displacements) != len(modes):
+        raise ProtocolError(f"basis.displacements must hold one displacement field per mode of basis.modes "
+                            f"({len(modes)} displacement fields), got {_shown(displacements)}")
+    for m, field in enumerate(displacements):
+        if _points(field, f"basis.displacements[{m}]") != n_points:
+            raise ProtocolError(f"basis.displacements[{m}] has {len(field)} displacements for the "
+                                f"{n_points} control points of outline.contours")
+    _check_amplitude_map(basis.get("amplitude_map"), len(modes))
+
+    settings = merge_settings(job["settings"])
+    target = settings["prior"]["target"]
+    if target is not None:
+        _matrix(target["amplitudes"], "settings.prior.target.amplitudes", len(modes), settings["harmonics"])
+        _list(target["phases"], "settings.prior.target.phases", "phases, one per part and one for \"whole\"",
+              len(part_names) + 1)
+        for g, phase in enumerate(target["phases"]):
+            _magnitude(phase, f"settings.prior.target.phases[{g}]")
 
 
 def _check_amplitude_map(matrix, n_modes: int) -> None:
     if matrix is None:
         return
-    if not (isinstance(matrix, list) and len(matrix) == n_modes and all(
-            isinstance(row, list) and len(row) == n_modes and
-            all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in row)
-            for row in matrix)):
-        raise ProtocolError(f"basis.amplitude_map must be {n_modes} rows of {n_modes} finite numbers")
+    _matrix(matrix, "basis.amplitude_map", n_modes, n_modes)
     if any(matrix[i][j] != 0 for i in range(n_modes) for j in range(i)) or \
             any(abs(matrix[i][i]) < 1e-9 for i in range(n_modes)):
         raise ProtocolError("basis.amplitude_map must be upper triangular with a non-zero diagonal "
@@ -264,14 +510,35 @@ def write_job(job_dir, job: dict) -> Path:
     return job_dir / JOB_FILE
 
 
+def parse_json(text: bytes | str, what: str):
+    """JSON from a file's bytes or an argument; whatever is not readable JSON is a ProtocolError
+    naming `what` (never a UnicodeDecodeError or a RecursionError)."""
+    if isinstance(text, bytes):
+        try:
+            text = text.decode("utf-8-sig")  # a byte-order mark, as some editors write, is harmless
+        except UnicodeDecodeError as exc:
+            raise ProtocolError(f"{what} is not UTF-8 text (byte 0x{text[exc.start]:02x} at offset {exc.start}); "
+                                "save it as UTF-8") from exc
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ProtocolError(f"{what} is not valid JSON ({exc})") from exc
+    except RecursionError as exc:
+        raise ProtocolError(f"{what} nests lists or objects too deeply to read (a job nests 5 levels); "
+                            "write it with sds_backend.protocol") from exc
+    except ValueError as exc:  # e.g. a whole number of more digits than Python converts
+        raise ProtocolError(f"{what} holds a value Python cannot read ({exc})") from exc
+
+
 def _read_json(path: Path, missing: str):
     inside_job_folder(path)
     if not path.is_file():
         raise ProtocolError(f"no {path.name} in {str(path.parent)!r}; {missing}")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ProtocolError(f"{path} is not valid JSON ({exc})") from exc
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ProtocolError(f"cannot read {path} ({exc.strerror}); make it readable") from exc
+    return parse_json(data, str(path))
 
 
 def read_job(job_dir) -> dict:
@@ -282,34 +549,44 @@ def read_job(job_dir) -> dict:
 
 
 # -- results ----------------------------------------------------------------------------------
+def _result_number(value, path):
+    if not (_is_finite_number(value) and abs(value) <= MAX_MAGNITUDE):
+        raise ProtocolError(f"{path} is {_shown(value)}, not a number between -{MAX_MAGNITUDE} and {MAX_MAGNITUDE} "
+                            "(non-finite, non-numeric or too large); run the job again")
+
+
 def validate_result(result: dict, job: dict) -> None:
-    """Shapes, finite numbers and matching mode names, checked before anything touches a scene."""
-    if not isinstance(result, dict) or result.get("protocol") != PROTOCOL_VERSION:
+    """Shapes, finite numbers and matching mode names, checked before anything touches a scene
+    (`job` validated, its settings complete)."""
+    if not isinstance(result, dict):
+        raise ProtocolError(f"result.json must hold a JSON object, got {_shown(result)}")
+    version = result.get("protocol")
+    if not (_is_finite_number(version) and isinstance(version, int) and version == PROTOCOL_VERSION):
         raise ProtocolError("result.json is missing or from another protocol version")
     names = [m["name"] for m in job["basis"]["modes"]]
     if result.get("mode_names") != names:
         raise ProtocolError("result.json's modes do not match the job's; recompute modes and run again")
     s = job["settings"]
-    amplitudes, phases = result.get("amplitudes"), result.get("phases")
-    if not (isinstance(amplitudes, list) and len(amplitudes) == len(names)
-            and all(isinstance(a, list) and len(a) == s["harmonics"] for a in amplitudes)):
-        raise ProtocolError(f"result.json amplitudes must be {len(names)} × {s['harmonics']}")
-    groups = result.get("phase_group")
-    if not (isinstance(groups, list) and len(groups) == len(names) and isinstance(phases, list)
-            and all(isinstance(g, int) and 0 <= g < len(phases) for g in groups)):
-        raise ProtocolError("result.json phases and phase_group do not fit the modes")
-    values = [v for a in amplitudes for v in a] + list(phases)
-    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
-        raise ProtocolError("result.json holds non-finite amplitudes or phases")
+    _matrix(result.get("amplitudes"), "result.json amplitudes", len(names), s["harmonics"], _result_number)
+    phases = _list(result.get("phases"), "result.json phases", "phases")
+    for g, phase in enumerate(phases):
+        _result_number(phase, f"result.json phases[{g}]")
+    groups = _list(result.get("phase_group"), "result.json phase_group", "phase indices", len(names))
+    for m, group in enumerate(groups):
+        _number(0, len(phases) - 1, whole=True)(group, f"result.json phase_group[{m}]")
+    if s["free_drive"]:
+        _matrix(result.get("free_table"), "result.json free_table", s["frames"], len(names), _result_number)
+    if "steps_done" in result:
+        _number(0, s["steps"], whole=True)(result["steps_done"], "result.json steps_done")
     sizes = [len(c) for c in job["outline"]["contours"]]
-    if contour_sizes(result.get("base_outline", []), "base outline") != sizes:
+    if contour_sizes(result.get("base_outline"), "result.json base_outline") != sizes:
         raise ProtocolError("result.json's base outline does not share the job's contour structure")
     frames = result.get("frames")
     if not isinstance(frames, list) or len(frames) != s["frames"]:
         raise ProtocolError(f"result.json must hold {s['frames']} frames")
     for i, frame in enumerate(frames):
-        if contour_sizes(frame, f"frame {i}") != sizes:
-            raise ProtocolError(f"frame {i} does not share the job's contour structure")
+        if contour_sizes(frame, f"result.json frames[{i}]") != sizes:
+            raise ProtocolError(f"result.json frames[{i}] does not share the job's contour structure")
 
 
 def read_result(job_dir, job: dict) -> dict:

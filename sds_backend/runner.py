@@ -30,12 +30,13 @@ class EventLog:
     def __init__(self, job_dir: Path, stream=sys.stdout):
         self.path = job_dir / protocol.EVENTS_FILE
         self.stream = stream
+        self.to_file = True  # off in a folder that cannot be written: the error still reaches stdout
 
     def __call__(self, event: str, **fields) -> None:
         line = protocol.format_event(event, **fields)
         self.stream.write(line + "\n")
         self.stream.flush()
-        if self.path.parent.is_dir():
+        if self.to_file and self.path.parent.is_dir():
             with protocol.open_for_append(self.path) as f:
                 f.write(line + "\n")
 
@@ -115,20 +116,64 @@ def save_checkpoint(opt: ModalOptimization, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _non_finite_entry(state, path: str = "") -> str | None:
+    """The first entry of a checkpoint's (nested) state holding NaN or infinity, or None."""
+    if isinstance(state, torch.Tensor):
+        return path if state.is_floating_point() and not bool(torch.isfinite(state).all()) else None
+    if isinstance(state, float):
+        return None if np.isfinite(state) else path
+    if isinstance(state, dict):
+        entries = state.items()
+    else:
+        entries = enumerate(state) if isinstance(state, (list, tuple)) else ()
+    for key, value in entries:
+        found = _non_finite_entry(value, f"{path}.{key}" if path else str(key))
+        if found:
+            return found
+    return None
+
+
+def _check_checkpoint_state(state, path: Path, steps: int) -> None:
+    """Refuse a checkpoint whose step or numbers no run of this job could have written, before its
+    state is trusted: resuming from them would run a wrong number of steps or poison every step."""
+    again = "delete it and `run` the job again"
+    if isinstance(state, dict) and "amplitudes" in state and "coordinates" not in state:
+        raise ProtocolError(f"the checkpoint {str(path)!r} was written by an older backend (before the "
+                            f"amplitude map); {again}")
+    step = state.get("step") if isinstance(state, dict) else None
+    if not (isinstance(step, int) and not isinstance(step, bool) and 0 <= step <= steps):
+        raise ProtocolError(f"the checkpoint {str(path)!r} is at step {step!r}, outside the job's 0 to {steps} "
+                            f"steps; {again}")
+    entry = _non_finite_entry(state)
+    if entry:
+        raise ProtocolError(f"the checkpoint {str(path)!r} holds NaN or infinite values in {entry!r}; {again}")
+
+
 def load_checkpoint(opt: ModalOptimization, path: Path) -> None:
     if not protocol.inside_job_folder(path).is_file():
         raise ProtocolError(f"no checkpoint in {str(path.parent)!r} to resume from; use `run` to start the job")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-        if isinstance(state, dict) and "amplitudes" in state and "coordinates" not in state:
-            raise ProtocolError(f"the checkpoint {str(path)!r} was written by an older backend (before the "
-                                "amplitude map); delete it and `run` the job again")
+        _check_checkpoint_state(state, path, opt.settings["steps"])
         opt.load_state_dict(state)
     except ProtocolError:
         raise
     except Exception as exc:  # any unreadable or mismatched file: the same advice
         raise ProtocolError(f"the checkpoint {str(path)!r} is corrupt or from another job ({type(exc).__name__}); "
                             "delete it and `run` the job again") from exc
+
+
+def check_writable(job_dir: Path) -> None:
+    """Refuse a job folder the run could not write its events, checkpoints or result into, before
+    the model loads (minutes) instead of at the first event after it."""
+    try:
+        probe = protocol.temporary_beside(job_dir / protocol.CHECKPOINT_FILE)
+        protocol.open_fresh(probe).close()
+        probe.unlink()
+        protocol.open_for_append(job_dir / protocol.EVENTS_FILE).close()
+    except OSError as exc:
+        raise ProtocolError(f"the job folder {str(job_dir)!r} is not writable ({exc.strerror}); make it writable "
+                            "or copy the job to a folder that is, then run it again") from exc
 
 
 class CancelFlag:
@@ -151,6 +196,9 @@ def run_job(job_dir, resume: bool = False, stream=sys.stdout) -> int:
     emit = EventLog(job_dir, stream)
     try:
         job = protocol.read_job(job_dir)
+        emit.to_file = False  # until the folder is known to take the events
+        check_writable(job_dir)
+        emit.to_file = True
         device, dtype = resolve_device(job["settings"])
         prior = build_prior(job, device, dtype)
         opt = ModalOptimization(job, prior)
