@@ -27,6 +27,7 @@ On disk:
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -41,6 +42,10 @@ MIN_CONTOUR_POINTS = 3
 MIN_CUBIC_POINTS = 6  # two segments
 FLATTEN_PIECES = 8  # chords per cubic when drawing a cubic clip's ink
 META_FIELDS = ("letter", "family", "y_up", "cubic", "fill_rule")
+META_TYPES = {"letter": str, "family": str, "y_up": bool, "cubic": bool, "fill_rule": str}
+# px, font units or Blender units all sit far below this; beyond it a float keeps no digit of a
+# frame-to-frame motion and every metric would read n/a
+MAX_COORDINATE = 1e9
 
 
 class ClipError(ModalCoreError):
@@ -71,6 +76,14 @@ class Clip:
         if bad.any():
             raise ClipError(f"frame(s) {np.flatnonzero(bad)[:8].tolist()} hold NaN or infinite coordinates; "
                             "the outline blew up there. Re-export the clip or drop those frames")
+        largest = float(np.abs(points).max()) if points.size else 0.0
+        if largest > MAX_COORDINATE:
+            raise ClipError(f"the clip's coordinates reach {largest:.3g}, beyond {MAX_COORDINATE:.0e}; log them "
+                            "in px, font units or Blender units (rescale the clip)")
+        for name, kind in META_TYPES.items():
+            value = getattr(self, name)
+            if value is not None and type(value) is not kind:
+                raise ClipError(f"the clip's {name!r} must be a {kind.__name__}, got {value!r}")
         if ids.shape != (n_points,) or not np.issubdtype(ids.dtype, np.integer):
             raise ClipError(f"contour_ids must be {n_points} integers, one per point; got shape {ids.shape} "
                             f"of {ids.dtype}")
@@ -203,9 +216,13 @@ def load_clip(path) -> Clip:
     if suffix == ".json":
         try:
             data = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ClipError(f"{path.name!r} is not valid JSON ({exc}); pass a clip written by "
-                            "Clip.save or the backend's result.json") from exc
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+            reason = "nested too deeply" if isinstance(exc, RecursionError) else exc
+            raise ClipError(f"{path.name!r} is not valid JSON ({reason}); pass a clip written by "
+                            "Clip.save or the backend's result.json") from None
+        except MemoryError:
+            raise ClipError(f"{path.name!r} ({path.stat().st_size / 1e9:.2g} GB) does not fit in memory; "
+                            "measure a shorter clip or fewer points") from None
         return clip_from_dict(data, path.name)
     raise ClipError(f"cannot read {path.name!r}: a clip is a .npz or .json file")
 
@@ -214,8 +231,11 @@ def _clip_from_npz(path: Path) -> Clip:
     try:
         with np.load(path, allow_pickle=False) as data:
             fields = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        raise ClipError(f"{path.name!r} is not a readable .npz ({exc})") from exc
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise ClipError(f"{path.name!r} is not a readable .npz ({exc or type(exc).__name__})") from None
+    except MemoryError:
+        raise ClipError(f"{path.name!r} ({path.stat().st_size / 1e9:.2g} GB) does not fit in memory; "
+                        "measure a shorter clip or fewer points") from None
     for key in ("points", "contour_ids"):
         if key not in fields:
             raise ClipError(f"{path.name!r} has no {key!r} array; a clip .npz holds 'points' [T, N, 2] "
@@ -224,7 +244,12 @@ def _clip_from_npz(path: Path) -> Clip:
         if not (isinstance(fields[key], np.ndarray) and fields[key].dtype.kind in "iuf"):
             raise ClipError(f"{path.name!r} is not a readable .npz (its {key!r} member is not a numeric "
                             "array); write the clip with Clip.save or numpy.savez")
-    meta = {k: fields[k].item() for k in META_FIELDS if k in fields}
+    meta = {}
+    for key in META_FIELDS:
+        if key in fields:
+            if fields[key].shape != ():
+                raise ClipError(f"{path.name!r}: {key!r} must be one value, got an array of shape {fields[key].shape}")
+            meta[key] = fields[key].item()
     return Clip(fields["points"], fields["contour_ids"], **meta)
 
 

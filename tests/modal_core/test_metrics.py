@@ -210,6 +210,10 @@ IDS = [0] * 6
     (frames_json([[["x", 1]] * 6] * 4, contour_ids=IDS), "pair of numbers"),
     (json.dumps({"points": GOOD.tolist()}), "no 'frames'"),
     ("{not json", "not valid JSON"),
+    ("[" * 100_000 + "]" * 100_000, "not valid JSON .nested too deeply"),
+    (frames_json((GOOD * 1e300).tolist(), contour_ids=IDS), "coordinates reach .*e\\+300, beyond 1e\\+09"),
+    (frames_json(GOOD.tolist(), contour_ids=IDS, letter=5), "'letter' must be a str, got 5"),
+    (frames_json(GOOD.tolist(), contour_ids=IDS, y_up="no"), "'y_up' must be a bool, got 'no'"),
 ])
 def test_bad_clip_files_are_clear_errors(tmp_path, text, match):
     path = tmp_path / "clip.json"
@@ -250,3 +254,29 @@ def test_an_npz_with_a_raw_pickle_member_is_not_readable_and_is_not_run(tmp_path
         load_clip(path)
     with pytest.raises(ClipError, match="every frame must log the same points"):
         Clip.from_frames([[REST[:10]], [REST[:10], REST[10:]]])
+
+
+@pytest.mark.parametrize("content,match", [
+    (b"", "'bad.npz' is not a readable .npz .No data left"),
+    (b"PK\x03\x04" + bytes(range(256)) * 4, "'bad.npz' is not a readable .npz"),
+    ({"letter": np.array(["K", "A"])}, "'letter' must be one value, got an array of shape .2,."),
+    ({"fill_rule": np.array(5)}, "'fill_rule' must be a str, got 5"),
+])
+def test_bad_npz_files_are_clear_errors(tmp_path, content, match):
+    path = tmp_path / "bad.npz"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        np.savez(path, points=GOOD, contour_ids=np.array(IDS), **content)
+    with pytest.raises(ClipError, match=match):
+        load_clip(path)
+
+
+def test_a_clip_too_big_for_memory_is_named(tmp_path, monkeypatch):
+    Clip(GOOD, IDS).save(tmp_path / "clip.npz")
+
+    def out_of_memory(*args, **kwargs):  # what np.load raises for a 2.4 GB member under a memory limit
+        raise MemoryError
+    monkeypatch.setattr(np, "load", out_of_memory)
+    with pytest.raises(ClipError, match="'clip.npz' .* does not fit in memory; measure a shorter clip"):
+        load_clip(tmp_path / "clip.npz")
