@@ -6,6 +6,11 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 BLENDER ?= 4.5
 VENV := $(if $(filter 4.5,$(BLENDER)),.venv,.venv-blender-$(BLENDER))
 PY := $(VENV)/bin/python
+# Blender 5.1 and later ship numpy 2 (whose repr writes np.float64(...)): modal_core's drive,
+# its driver expressions and stored records are tested under it too, with modal_core's other pins.
+NUMPY2 := 2.4.4
+NUMPY2_VENV := .venv-numpy2
+NUMPY2_TESTS := $(addprefix tests/modal_core/,test_drive.py test_presets.py test_timeline.py test_curve_modes.py test_stored.py test_smoothness.py)
 REQUIREMENTS := requirements-core.txt requirements-backend.txt requirements-test.txt requirements-blender-$(BLENDER).txt
 
 # The extension: Blender's own tool (inside the bpy wheel) builds one zip per platform into
@@ -56,9 +61,17 @@ demo: extension
 	@echo "      out/presets_sheet.png shows every preset on K A R S W (built-in font, as Blender plays them),"
 	@echo "      out/K_modes.png every mode of K at slider +-1, out/parts_dejavu_sans.png the parts of A-Z"
 
-test: $(VENV)/.installed
+test: $(VENV)/.installed $(NUMPY2_VENV)/.installed
 	$(PY) -m pytest tests -q
+	$(NUMPY2_VENV)/bin/python -m pytest -q $(NUMPY2_TESTS)
 	$(if $(filter 4.5,$(BLENDER)),$(MAKE) --no-print-directory test-blender BLENDER=5.0)
+
+$(NUMPY2_VENV)/.installed: requirements-core.txt requirements-test.txt
+	test -x $(NUMPY2_VENV)/bin/python || $(PYTHON) -m venv $(NUMPY2_VENV)
+	$(NUMPY2_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(NUMPY2_VENV)/bin/python -m pip install --quiet numpy==$(NUMPY2) $(shell grep -E '^[a-z].*==' requirements-core.txt | grep -v '^numpy==') \
+	  $(shell grep -E '^(pytest|hypothesis)==' requirements-test.txt)
+	touch $@
 
 # The Blender integration tests alone, on BLENDER (`make test-blender BLENDER=5.0`).
 test-blender: $(VENV)/.installed
