@@ -65,7 +65,10 @@ class StoredBasis:
     @staticmethod
     def is_current(record) -> bool:
         """Whether a record (or nothing) was written by this version: older ones lack the key units."""
-        return record is not None and "version" in record and int(record["version"]) == RECORD_VERSION
+        if record is None or "version" not in record:
+            return False
+        version = record["version"]  # anything but this version's number (text, a list…) is not current
+        return isinstance(version, (int, np.integer)) and not isinstance(version, bool) and version == RECORD_VERSION
 
     @classmethod
     def from_record(cls, record) -> "StoredBasis":

@@ -14,6 +14,7 @@ and adds to the drive exactly as the backend's frames add to their base.
 """
 from __future__ import annotations
 
+import json
 import re
 import time
 from pathlib import Path
@@ -23,7 +24,6 @@ import numpy as np
 from ..modal_core.drive import HARMONICS, Drive
 from ..modal_core.outline import CanvasTransform
 from ..modal_core.stored import StoredBasis
-from ..modal_core.timeline import A_MAX_LIMIT
 from ..sds_backend import protocol
 from . import animation
 from .letter import BEZIER_ATTRIBUTES, key_points, letter_matches_basis
@@ -131,9 +131,6 @@ def _checked_drive(obj, stored: StoredBasis, counts: list[int], job: dict, resul
             job["transform"] != stored.transform.to_dict():
         raise PromptError(f"the job was made from other modes than '{obj.name}''s (recomputed since?): "
                           "run Animate from Prompt again")
-    if settings["a_max"] > A_MAX_LIMIT * (1 + 1e-6):  # Blender keeps a_max in float32
-        raise PromptError(f"the result's a_max of {settings['a_max']:g} px is beyond the {A_MAX_LIMIT:g} px the "
-                          "shape keys' sliders can play; run the job with a_max at most that")
     if settings["harmonics"] != HARMONICS or settings["free_drive"]:
         raise PromptError(f"a drive of {settings['harmonics']} harmonics (free drive: {settings['free_drive']}) "
                           f"cannot play as this extension's {HARMONICS}-harmonic sine drivers")
@@ -141,6 +138,11 @@ def _checked_drive(obj, stored: StoredBasis, counts: list[int], job: dict, resul
     if not (isinstance(names, list) and len(names) == len(result["phases"])
             and isinstance(result.get("steps_done"), int)):
         raise PromptError("result.json lacks its phase names or step count; run the job again")
+    groups = {*(p.name for p in letter.parts), "whole"}
+    for g, name in enumerate(names):  # `set_drive` looks every part's phase up by these names
+        if not (isinstance(name, str) and name in groups):
+            raise PromptError(f"result.json phase_names[{g}] is {json.dumps(name)}, not a part name of "
+                              f"'{obj.name}' or \"whole\"; run the job again")
     if [names[g] for g in result["phase_group"]] != [m.part for m in letter.modes]:
         raise PromptError("the result's phase groups do not follow the modes' parts")
     try:  # the drive's own checks: finite numbers, a whole-number speed
@@ -148,6 +150,35 @@ def _checked_drive(obj, stored: StoredBasis, counts: list[int], job: dict, resul
     except ValueError as exc:
         raise PromptError(f"the result's drive is unusable: {exc}") from exc
     return np.asarray(result["amplitudes"], float), dict(zip(names, result["phases"]))
+
+
+def _settings_written(letter, job_dir, job: dict, result: dict) -> list[tuple]:
+    """(property group, property, value, the field it comes from) of every setting Apply Result writes."""
+    settings, record = job["settings"], letter.prompt
+    return [(letter, "a_max", settings["a_max"], "settings.a_max"),
+            (letter, "speed", settings["speed"], "settings.speed"),
+            (record, "caption", job["caption"], "caption"), (record, "seed", settings["seed"], "settings.seed"),
+            (record, "steps", result["steps_done"], "result.json steps_done"),
+            (record, "frames", settings["frames"], "settings.frames"),
+            (record, "frozen_shape", settings["frozen_shape"], "settings.frozen_shape"),
+            (record, "model", settings["prior"]["model"], "settings.prior.model"),
+            (record, "job_dir", str(job_dir), "the job folder")]
+
+
+def _check_fits_blender(written: list[tuple]) -> None:
+    """Every number within its property's range: Blender clamps a value outside silently (a_max of 1000
+    would play as 20.7) and raises for one beyond 32 bits, after the writing has begun."""
+    for owner, name, value, field in written:
+        prop = owner.bl_rna.properties[name]
+        if prop.type not in ('INT', 'FLOAT'):
+            continue
+        unit = " px" if name == "a_max" else ""
+        if value > prop.hard_max:
+            raise PromptError(f"{field} of {value:g}{unit} is beyond the {prop.hard_max:g}{unit} Blender's "
+                              f"'{prop.name}' holds; run the job with {name} at most that")
+        if value < prop.hard_min:
+            raise PromptError(f"{field} of {value:g}{unit} is below the {prop.hard_min:g}{unit} Blender's "
+                              f"'{prop.name}' holds; run the job with {name} at least that")
 
 
 def _write_sculpted(obj, counts: list[int], job: dict, result: dict) -> None:
@@ -179,16 +210,14 @@ def apply_result(obj, job_dir, job: dict, result: dict) -> None:
     stored = StoredBasis.from_record(letter["basis"])
     counts = _spline_counts(obj)
     amplitudes, phases = _checked_drive(obj, stored, counts, job, result)
-    settings = job["settings"]
+    written = _settings_written(letter, job_dir, job, result)
+    _check_fits_blender(written)
     animation.stop(obj)  # first: filling the settings would rewrite the drivers field by field
     _write_sculpted(obj, counts, job, result)
-    letter.a_max, letter.speed = settings["a_max"], settings["speed"]
+    for owner, name, value, _ in written:
+        setattr(owner, name, value)
     animation.set_drive(letter, amplitudes, phases)
     animation.write_drivers(obj)
-    record = letter.prompt
-    record.caption, record.seed, record.steps = job["caption"], settings["seed"], result["steps_done"]
-    record.frames, record.frozen_shape = settings["frames"], settings["frozen_shape"]
-    record.model, record.job_dir = settings["prior"]["model"], str(job_dir)
 
 
 def read_finished(job_dir) -> tuple[dict, dict]:

@@ -41,3 +41,11 @@ def test_old_records_are_refused(k_basis):
     record["version"] = 99
     with pytest.raises(ValueError, match="recompute"):
         StoredBasis.from_record(record)
+
+
+@pytest.mark.parametrize("version", ["one", [2], 2.5, True, None])
+def test_a_record_whose_version_is_no_number_is_not_current(k_basis, version):
+    record = StoredBasis.from_basis(k_basis, np.zeros((0, 2)), np.ones(k_basis.n_modes)).to_record()
+    assert StoredBasis.is_current(record)
+    record["version"] = version
+    assert not StoredBasis.is_current(record)  # never a ValueError inside an operator's poll
