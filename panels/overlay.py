@@ -10,6 +10,7 @@ import numpy as np
 from gpu_extras.batch import batch_for_shader
 
 from ..modal_core.stored import StoredBasis
+from ..operators.letter import letter_matches_basis
 from .sidebar import missing_keys
 
 OPACITY = 0.55
@@ -23,7 +24,10 @@ def parts_geometry(obj):
     if obj.type != 'CURVE' or not (letter.show_parts and letter.is_modal) or missing_keys(obj) \
             or not StoredBasis.is_current(letter.get("basis")):
         return None
-    stored, colours, triangles = _static_geometry(obj)
+    static = _static_geometry(obj)
+    if static is None:
+        return None
+    stored, colours, triangles = static
     blocks = obj.data.shape_keys.key_blocks
     xy = stored.mesh_displaced(stored.sliders_to_alpha([blocks[mode.key].value for mode in letter.modes]))
     local = np.column_stack([xy, np.zeros(len(xy)), np.ones(len(xy))])
@@ -36,10 +40,13 @@ _STATIC_LIMIT = 64
 
 
 def _static_geometry(obj):
-    """What does not move with the sliders, parsed once per object rather than on every redraw.
-    Compute Modes writes the basis once, on a new object, so the object's session_uid is the key."""
+    """What does not move with the sliders, parsed once per object rather than on every redraw
+    (None while its record does not match the curve). Compute Modes writes the basis once, on a
+    new object, so the object's session_uid is the key."""
     entry = _STATIC.get(obj.session_uid)
     if entry is None:
+        if letter_matches_basis(obj) is not None:  # a damaged record: the operators say what to do
+            return None
         if len(_STATIC) >= _STATIC_LIMIT:
             _STATIC.clear()
         stored = StoredBasis.from_record(obj.modal_letter["basis"])

@@ -171,3 +171,14 @@ def test_a_linked_modal_curve_is_not_driven_in_vain(bpy, tmp_path, local_object)
         with pytest.raises(RuntimeError, match="is linked from .*library.blend; make it local first"):
             operator()
         assert snapshot(bpy) == before
+
+
+@pytest.mark.parametrize("damage", ["fields", "triangles", "point_parts"])
+def test_show_parts_on_a_damaged_record_draws_nothing_and_never_raises(bpy, damage):
+    import sys
+    harness.text_object("K")
+    assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
+    obj = bpy.context.active_object
+    del obj.modal_letter["basis"][damage]
+    obj.modal_letter.show_parts = True
+    assert sys.modules[harness.PACKAGE].panels.overlay.parts_geometry(obj) is None
