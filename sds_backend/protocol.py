@@ -7,6 +7,7 @@ A job is a folder:
     previews/       a strip of the current frames every `preview_every` steps (PNG)
     checkpoint.pt   the full optimizer state; `resume` continues from it bit-for-bit on the CPU
     cancel          created by the caller to stop the run at the next step (SIGTERM does the same)
+    backend.lock    locked by the one backend running the job (its pid inside); left in place
     result.json     the learned drive, the sculpted base outline and the frames' outlines
 
 Outlines are lists of closed contours; a contour is a list of [x, y] control points, three per
@@ -494,12 +495,81 @@ def inside_job_folder(path: Path) -> Path:
     return path
 
 
-def write_json_atomic(path: Path, data) -> None:
-    """Write to a temporary file and rename: a reader never sees half a file."""
+def write_atomic(path: Path, write, suffix: str = ".tmp") -> None:
+    """`write(temporary)`, then a rename onto `path`: a reader never sees half a file, and a write
+    that fails (a full disk) leaves the previous file as it was and no temporary behind."""
     path = Path(path)
-    tmp = temporary_beside(path)
-    tmp.write_text(json.dumps(data))
-    os.replace(tmp, path)
+    tmp = temporary_beside(path, suffix)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_json_atomic(path: Path, data) -> None:
+    text = json.dumps(data)  # before the file exists: a value JSON cannot hold leaves nothing behind
+
+    def write(tmp: Path) -> None:
+        with open_fresh(tmp, "w") as f:
+            f.write(text)
+
+    write_atomic(path, write)
+
+
+LOCK_FILE = "backend.lock"
+
+
+class JobFolderBusy(ProtocolError):
+    """Another backend holds the job folder's lock."""
+
+
+def lock_job_folder(job_dir):
+    """Lock the job folder for this process: the open lock file, to keep open for the run's whole
+    life. The OS releases the lock when the file closes or the process dies (even by SIGKILL), so a
+    stale lock file never blocks a later run; the file is never deleted (a runner that had opened
+    the deleted file and one that created a new one would both hold "the" lock). A second backend
+    gets JobFolderBusy naming the holder's pid; a folder that cannot be written gives OSError."""
+    path = Path(job_dir) / LOCK_FILE
+    if path.is_symlink():  # opened without following: never lock (or write the pid into) an outside file
+        path.unlink()
+    # no O_TRUNC: the holder's pid must stay readable until the lock is ours
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0), 0o644)
+    lock = os.fdopen(fd, "r+b")
+    try:
+        if not _try_lock(fd):
+            holder = lock.read(32).decode("ascii", "replace").strip() or "unknown"
+            raise JobFolderBusy(f"job folder {str(job_dir)!r} is being run by another backend (pid {holder}); "
+                                "wait for it or cancel it")
+        lock.truncate(0)
+        lock.write(str(os.getpid()).encode("ascii"))
+        lock.flush()
+    except BaseException:
+        lock.close()
+        raise
+    return lock
+
+
+def _try_lock(fd: int) -> bool:
+    """A non-blocking exclusive lock on the open file `fd`; False if another process holds it."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: a byte far past the pid is locked, since a locked byte cannot be read there
+        import msvcrt
+        os.lseek(fd, 1 << 20, os.SEEK_SET)
+        try:
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+        except OSError:
+            return False
+        finally:
+            os.lseek(fd, 0, os.SEEK_SET)
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    return True
 
 
 def write_job(job_dir, job: dict) -> Path:

@@ -1,10 +1,12 @@
 """Running a job: events on stdout (and in events.jsonl), previews, checkpoints, cancel, result.
 
 Exit codes: 0 done, 1 failed during the run, 2 the job or its prior could not start,
-3 cancelled (a checkpoint was written; `resume` continues).
+3 cancelled (a checkpoint was written; `resume` continues), also when stdout's reader (Blender) is gone.
 """
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import signal
 import sys
@@ -31,14 +33,35 @@ class EventLog:
         self.path = job_dir / protocol.EVENTS_FILE
         self.stream = stream
         self.to_file = True  # off in a folder that cannot be written: the error still reaches stdout
+        self.reader_gone = False  # stdout's reader (Blender) has died: events go on in events.jsonl only
 
     def __call__(self, event: str, **fields) -> None:
         line = protocol.format_event(event, **fields)
-        self.stream.write(line + "\n")
-        self.stream.flush()
+        self._to_stream(line)
         if self.to_file and self.path.parent.is_dir():
             with protocol.open_for_append(self.path) as f:
                 f.write(line + "\n")
+
+    def last(self, event: str, **fields) -> None:
+        """The run's final word, which a folder that takes no more (a full disk) must not turn into a
+        traceback: it still reaches stdout."""
+        with contextlib.suppress(OSError):  # the line went to stdout before events.jsonl refused it
+            self(event, **fields)
+
+    def _to_stream(self, line: str) -> None:
+        if self.reader_gone:
+            return
+        try:
+            self.stream.write(line + "\n")
+            self.stream.flush()
+        except OSError:  # EPIPE (EINVAL on Windows): nobody reads any more
+            self.reader_gone = True
+            # The unwritten line stays buffered and Python flushes stdout at exit: point the
+            # descriptor at the null device so that flush succeeds instead of printing a BrokenPipeError.
+            with contextlib.suppress(OSError, ValueError):
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, self.stream.fileno())
+                os.close(null)
 
 
 class ProgressBar:
@@ -105,15 +128,16 @@ def write_preview(opt: ModalOptimization, path: Path) -> None:
         small = torch.nn.functional.interpolate(ink[:, None], size=(80, 80), mode="area")[:, 0]
     strip = (255 * (1 - small.clamp(0, 1))).to(torch.uint8).permute(1, 0, 2).reshape(80, -1).numpy()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = protocol.temporary_beside(path, ".tmp.png")
-    Image.fromarray(np.ascontiguousarray(strip)).save(tmp)
-    os.replace(tmp, path)
+    protocol.write_atomic(path, Image.fromarray(np.ascontiguousarray(strip)).save, ".tmp.png")
 
 
 def save_checkpoint(opt: ModalOptimization, path: Path) -> None:
-    tmp = protocol.temporary_beside(path)
-    torch.save(opt.state_dict(), tmp)
-    os.replace(tmp, path)
+    def write(tmp: Path) -> None:
+        # into a file of our own: torch given a path reports a full disk as "unexpected pos …"
+        with protocol.open_fresh(tmp) as f:
+            torch.save(opt.state_dict(), f)
+
+    protocol.write_atomic(path, write)
 
 
 def _non_finite_entry(state, path: str = "") -> str | None:
@@ -163,17 +187,50 @@ def load_checkpoint(opt: ModalOptimization, path: Path) -> None:
                             "delete it and `run` the job again") from exc
 
 
-def check_writable(job_dir: Path) -> None:
-    """Refuse a job folder the run could not write its events, checkpoints or result into, before
-    the model loads (minutes) instead of at the first event after it."""
+def disk_full_message(job_dir: Path, exc: OSError) -> str:
+    return (f"no space left on the disk of the job folder ({str(job_dir)!r}: {exc.strerror}); free some space "
+            "and press Resume / run again")
+
+
+def claim_job_folder(job_dir: Path):
+    """Lock the job folder (one backend per folder: see protocol.lock_job_folder; the open lock file
+    is returned, to close when the run ends), then refuse a folder the run could not write its
+    events, checkpoints or result into, before the model loads (minutes) instead of at the first
+    event after it. Both before anything in the folder is touched."""
+    try:
+        lock = protocol.lock_job_folder(job_dir)
+    except OSError as exc:
+        raise _unwritable(job_dir, exc) from exc
     try:
         probe = protocol.temporary_beside(job_dir / protocol.CHECKPOINT_FILE)
         protocol.open_fresh(probe).close()
         probe.unlink()
         protocol.open_for_append(job_dir / protocol.EVENTS_FILE).close()
     except OSError as exc:
-        raise ProtocolError(f"the job folder {str(job_dir)!r} is not writable ({exc.strerror}); make it writable "
-                            "or copy the job to a folder that is, then run it again") from exc
+        lock.close()
+        raise _unwritable(job_dir, exc) from exc
+    return lock
+
+
+def _unwritable(job_dir: Path, exc: OSError) -> ProtocolError:
+    if exc.errno == errno.ENOSPC:
+        return ProtocolError(disk_full_message(job_dir, exc))
+    return ProtocolError(f"the job folder {str(job_dir)!r} is not writable ({exc.strerror}); make it writable "
+                         "or copy the job to a folder that is, then run it again")
+
+
+def out_of_memory(exc: BaseException) -> str | None:
+    """'GPU' or 'RAM' when `exc` is torch (or Python) running out of that memory, else None."""
+    if isinstance(exc, torch.cuda.OutOfMemoryError):
+        return "GPU"
+    if isinstance(exc, MemoryError):
+        return "RAM"
+    # torch's CPU allocator raises a plain RuntimeError: "DefaultCPUAllocator: can't allocate memory:
+    # you tried to allocate N bytes" on Linux and macOS, "... not enough memory: ..." on Windows
+    if isinstance(exc, RuntimeError) and "DefaultCPUAllocator" in str(exc) and \
+            ("can't allocate memory" in str(exc) or "not enough memory" in str(exc)):
+        return "RAM"
+    return None
 
 
 class CancelFlag:
@@ -196,23 +253,61 @@ def run_job(job_dir, resume: bool = False, stream=sys.stdout) -> int:
     emit = EventLog(job_dir, stream)
     try:
         job = protocol.read_job(job_dir)
-        emit.to_file = False  # until the folder is known to take the events
-        check_writable(job_dir)
+        emit.to_file = False  # until the folder is ours and known to take the events
+        lock = claim_job_folder(job_dir)
         emit.to_file = True
-        device, dtype = resolve_device(job["settings"])
-        prior = build_prior(job, device, dtype)
-        opt = ModalOptimization(job, prior)
-        checkpoint = job_dir / protocol.CHECKPOINT_FILE
-        if resume:
-            load_checkpoint(opt, checkpoint)
-        elif checkpoint.exists():
-            checkpoint.unlink()  # a fresh run must not leave an older run's state to resume
-        (job_dir / protocol.RESULT_FILE).unlink(missing_ok=True)
-    except (ProtocolError, PriorError) as exc:
+    except ProtocolError as exc:
         emit("error", message=str(exc), kind=type(exc).__name__)
         return EXIT_BAD_JOB
+    with lock:  # held until the run ends, whichever way
+        return _run_claimed(job_dir, job, resume, emit)
 
+
+def _run_claimed(job_dir: Path, job: dict, resume: bool, emit: EventLog) -> int:
     s = job["settings"]
+    opt = None
+    try:
+        try:
+            device, dtype = resolve_device(s)
+            prior = build_prior(job, device, dtype)
+            opt = ModalOptimization(job, prior)
+            checkpoint = job_dir / protocol.CHECKPOINT_FILE
+            if resume:
+                load_checkpoint(opt, checkpoint)
+            elif checkpoint.exists():
+                checkpoint.unlink()  # a fresh run must not leave an older run's state to resume
+            (job_dir / protocol.RESULT_FILE).unlink(missing_ok=True)
+        except (ProtocolError, PriorError) as exc:
+            emit("error", message=str(exc), kind=type(exc).__name__)
+            return EXIT_BAD_JOB
+        return _optimize(job_dir, job, opt, device, dtype, resume, emit)
+    except (RuntimeError, MemoryError) as exc:
+        memory = out_of_memory(exc)
+        if memory is None:
+            raise
+        where = f"at step {opt.step}" if opt is not None else "before the first step"
+        if memory == "GPU":
+            message = (f"out of GPU memory {where}; lower frames (now {s['frames']}), set dtype float16, "
+                       "or close other programs using the GPU, then resume")
+        else:
+            model_resolution = s["model_resolution"] or "the model's own"
+            message = (f"out of memory (RAM) {where}; lower frames per loop (now {s['frames']}) or the resolution "
+                       f"(canvas {s['canvas']}, model resolution {model_resolution}), or close other programs, "
+                       "then resume")
+        emit.last("error", kind="OutOfMemory", step=opt.step if opt is not None else 0, message=message)
+        return EXIT_FAILED
+    except OSError as exc:
+        if exc.errno != errno.ENOSPC:
+            raise
+        emit.last("error", kind="DiskFull", step=opt.step if opt is not None else 0,
+                  message=disk_full_message(job_dir, exc))
+        return EXIT_FAILED
+
+
+def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, resume: bool, emit: EventLog) -> int:
+    """The steps, from `opt`'s, to the result; faults propagate to `_run_claimed`."""
+    s = job["settings"]
+    checkpoint = job_dir / protocol.CHECKPOINT_FILE
     cancel = CancelFlag(job_dir)
     cancel.file.unlink(missing_ok=True)
     emit("started", steps=s["steps"], step=opt.step, device=str(device), dtype=str(dtype).replace("torch.", ""),
@@ -221,9 +316,12 @@ def run_job(job_dir, resume: bool = False, stream=sys.stdout) -> int:
     last_good = opt.step if resume else None
     try:
         while opt.step < s["steps"]:
-            if cancel:
+            # Blender gone (it crashed or was killed): nobody sees the run, so it stops as if cancelled
+            # and Resume continues it from here
+            if cancel or emit.reader_gone:
                 save_checkpoint(opt, checkpoint)
-                emit("cancelled", step=opt.step, checkpoint=str(checkpoint))
+                emit("cancelled", step=opt.step, checkpoint=str(checkpoint),
+                     reason="stdout closed" if emit.reader_gone else "cancel requested")
                 return EXIT_CANCELLED
             terms = opt.take_step()
             if not np.isfinite(terms["total"]):
@@ -245,14 +343,8 @@ def run_job(job_dir, resume: bool = False, stream=sys.stdout) -> int:
                 save_checkpoint(opt, checkpoint)
                 last_good = opt.step
                 emit("checkpoint", step=opt.step, path=str(checkpoint))
-    except torch.cuda.OutOfMemoryError:
-        emit("error", kind="OutOfMemory", step=opt.step,
-             message=f"out of GPU memory at step {opt.step}; lower frames (now {s['frames']}), set dtype float16, "
-                     "or close other programs using the GPU, then resume")
-        return EXIT_FAILED
     finally:
         bar.close()
-    result = opt.result()
-    protocol.write_json_atomic(job_dir / protocol.RESULT_FILE, result)
+    protocol.write_json_atomic(job_dir / protocol.RESULT_FILE, opt.result())
     emit("done", step=opt.step, result=str(job_dir / protocol.RESULT_FILE))
     return EXIT_DONE
