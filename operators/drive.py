@@ -23,10 +23,7 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
         self.preset, self.seed, self.strength = letter.preset, letter.seed, letter.strength
         return self.execute(context)
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         letter = obj.modal_letter
         # Drivers off first, so filling the settings does not rewrite them at every field.
         animation.stop(obj)
@@ -43,10 +40,7 @@ class MKT_OT_apply_drive(ModalCurveOperator, bpy.types.Operator):
     bl_idname = "mkt.apply_drive"
     bl_label = "Apply Drive"
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         animation.play(obj)
         return {'FINISHED'}
 
@@ -56,10 +50,7 @@ class MKT_OT_remove_drive(ModalCurveOperator, bpy.types.Operator):
     bl_idname = "mkt.remove_drive"
     bl_label = "Remove Drive"
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         animation.clear(obj)
         return {'FINISHED'}
 
@@ -69,10 +60,7 @@ class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
     bl_idname = "mkt.bake_drive"
     bl_label = "Bake"
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         animation.bake(obj)
         context.scene.frame_set(context.scene.frame_current)  # show the baked values now
         letter = obj.modal_letter
@@ -88,10 +76,7 @@ class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
 
     checks = ((animation.is_baked, "Nothing is baked"),)
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         animation.play(obj)
         return {'FINISHED'}
 

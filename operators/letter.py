@@ -8,6 +8,7 @@ outline is the one Blender itself draws (`to_curve`), so every font works, the b
 import os
 import unicodedata
 import warnings
+from contextlib import contextmanager
 
 import bpy
 import numpy as np
@@ -91,34 +92,37 @@ def text_outline(text, letter: str, depsgraph) -> Outline:
     return Outline(outline.contours, fill_rule, outline.source)
 
 
+@contextmanager
+def _probe(text, **settings):
+    """A throw-away object, in no scene, of a copy of the text's data with `settings` changed."""
+    data = text.data.copy()
+    for name, value in settings.items():
+        setattr(data, name, value)
+    probe = bpy.data.objects.new("modal probe", data)
+    try:
+        yield probe
+    finally:
+        bpy.data.objects.remove(probe)
+        bpy.data.curves.remove(data)
+
+
 def _drawn_ink(text, depsgraph):
     """The region Blender's own fill covers for the text (flat: no extrude, bevel or offset)."""
-    probe_data = text.data.copy()
-    probe_data.extrude = probe_data.bevel_depth = probe_data.offset = 0.0
-    probe_data.fill_mode = 'BOTH'
-    probe = bpy.data.objects.new("modal ink probe", probe_data)
-    try:
+    with _probe(text, extrude=0.0, bevel_depth=0.0, offset=0.0, fill_mode='BOTH') as probe:
         mesh = probe.to_mesh()
         corners = np.empty(3 * len(mesh.vertices))
         mesh.vertices.foreach_get("co", corners)
         corners = corners.reshape(-1, 3)[:, :2]
         faces = [corners[list(p.vertices)] for p in mesh.polygons]
         probe.to_mesh_clear()
-    finally:
-        bpy.data.objects.remove(probe)
-        bpy.data.curves.remove(probe_data)
     return shapely.union_all([shapely.Polygon(f) for f in faces if len(f) >= 3])
 
 
 def _draws_missing_glyph(text, splines, depsgraph) -> bool:
     """Blender draws a placeholder for a glyph the font lacks (a box, or a box with the code in
     it); the same placeholder's frame appears for a noncharacter, which no font has."""
-    probe_data = text.data.copy()
-    probe_data.body = NONCHARACTER
-    probe = bpy.data.objects.new("modal probe", probe_data)
-    placeholder = _splines_of(probe, depsgraph)
-    bpy.data.objects.remove(probe)
-    bpy.data.curves.remove(probe_data)
+    with _probe(text, body=NONCHARACTER) as probe:
+        placeholder = _splines_of(probe, depsgraph)
     return any(a[0].shape == b[0].shape and np.allclose(a[0], b[0], atol=1e-6) for a in splines for b in placeholder)
 
 

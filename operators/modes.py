@@ -55,6 +55,14 @@ class ModalCurveOperator:
                 return False
         return True
 
+    def execute(self, context):
+        """Check the curve first, then `apply` it: nothing is written to a curve that is linked or no
+        longer matches its basis."""
+        obj = modal_object(context)
+        if self.refused(obj):
+            return {'CANCELLED'}
+        return self.apply(context, obj)
+
     def refused(self, obj) -> bool:
         """Whether `obj` is linked, or no longer matches its stored basis (a shape key deleted, renamed
         or moved, its points edited, its record damaged), reported with what to do. Every execute
@@ -143,10 +151,7 @@ class MKT_OT_reset_modes(ModalCurveOperator, bpy.types.Operator):
     checks = ((lambda obj: not (animation.is_driven(obj) or animation.is_baked(obj)),
                "The drive moves the sliders: Remove Drive first"),)
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         animation.clear(obj)
         return {'FINISHED'}
 

@@ -53,10 +53,7 @@ class _JobOperator(ModalCurveOperator):
                        description="Block until the job ends (the default in background mode, where timers "
                                    "do not run)")
 
-    def run(self, context, job_for_object):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def submit(self, context, obj, job_for_object):
         try:
             job = job_for_object(obj, backend_python(MKT_Preferences.get_instance(context)))
             tasks.submit(job)
@@ -98,7 +95,7 @@ class MKT_OT_animate_from_prompt(_JobOperator, bpy.types.Operator):
         self.frames = record.frames or protocol.DEFAULT_SETTINGS["frames"]
         return context.window_manager.invoke_props_dialog(self, width=420)
 
-    def execute(self, context):
+    def apply(self, context, obj):
         prefs = MKT_Preferences.get_instance(context)
         for name in ("steps", "seed"):
             if not self.properties.is_property_set(name):
@@ -114,7 +111,7 @@ class MKT_OT_animate_from_prompt(_JobOperator, bpy.types.Operator):
             protocol.write_job(folder, job)
             return tasks.PromptJob(obj, folder, python, self.steps)
 
-        return self.run(context, new_job)
+        return self.submit(context, obj, new_job)
 
 
 class MKT_OT_resume_prompt(_JobOperator, bpy.types.Operator):
@@ -124,10 +121,10 @@ class MKT_OT_resume_prompt(_JobOperator, bpy.types.Operator):
     bl_options = {'REGISTER'}
     checks = (IDLE, RESUMABLE)
 
-    def execute(self, context):
-        stopped = tasks.job_of(modal_object(context))
-        return self.run(context, lambda obj, python: tasks.PromptJob(obj, stopped.job_dir, python, stopped.steps,
-                                                                     resume=True))
+    def apply(self, context, obj):
+        stopped = tasks.job_of(obj)
+        return self.submit(context, obj, lambda obj, python: tasks.PromptJob(obj, stopped.job_dir, python,
+                                                                             stopped.steps, resume=True))
 
 
 class MKT_OT_cancel_prompt(ModalCurveOperator, bpy.types.Operator):
@@ -137,7 +134,7 @@ class MKT_OT_cancel_prompt(ModalCurveOperator, bpy.types.Operator):
     bl_options = {'REGISTER'}
     checks = (LIVE,)
 
-    def execute(self, context):
+    def execute(self, context):  # writes nothing to the curve: no check, so a damaged one can still stop
         job = tasks.job_of(modal_object(context))
         job.cancel()
         self.report({'INFO'}, f"'{job.name}': {job.message}")
@@ -151,10 +148,7 @@ class MKT_OT_apply_prompt_result(ModalCurveOperator, bpy.types.Operator):
     bl_label = "Apply Result"
     checks = (HAS_RESULT, IDLE)
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         folder = bpy.path.abspath(obj.modal_letter.prompt.job_dir)
         try:
             prompt_io.apply_result(obj, folder, *prompt_io.read_finished(folder))

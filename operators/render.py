@@ -7,7 +7,7 @@ reuses the same camera, light, material and world, so it only re-frames.
 import bpy
 from mathutils import Euler, Vector
 
-from .modes import ModalCurveOperator, modal_object
+from .modes import ModalCurveOperator
 
 CAMERA, LIGHT, INK, WORLD = "Modal Camera", "Modal Light", "Modal Ink", "Modal World"
 MARGIN = 1.4  # frame wider than the rest shape: the drive moves parts past it
@@ -95,10 +95,7 @@ class MKT_OT_setup_render(ModalCurveOperator, bpy.types.Operator):
     bl_idname = "mkt.setup_render"
     bl_label = "Set Up Render"
 
-    def execute(self, context):
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
+    def apply(self, context, obj):
         frame_letter(context.scene, obj)
         return {'FINISHED'}
 
