@@ -17,8 +17,8 @@ frame, and a flag on every sample that is a corner of the rest outline (a tangen
   of INFLECTION_RADIUS of the glyph's height, beyond those the rest outline has (per run).
 - Sharpest new bend (px): the smallest radius of curvature the motion adds anywhere,
   1 / max(|κ| − |κ_rest|); a crease or notch makes it a few px.
-- Stroke width change: each outline sample is paired at rest with the sample straight across the
-  stroke (opposite normals, the chord inside the ink, no wider than STROKE_SPREAD times the
+- Stroke width change: each visible outline sample (not an overlapping contour's edge hidden
+  inside another's ink) is paired at rest with the sample straight across the stroke (opposite normals, the chord inside the ink, no wider than STROKE_SPREAD times the
   median such chord, so not across a junction). Its width in a frame is its distance to the
   opposite side there, the polyline within SIDE_REACH rest widths of its partner: what the eye
   reads as the stroke's thickness. (The chord between the two samples is not: a stroke sheared
@@ -201,7 +201,12 @@ def stroke_pairs(contours: list[np.ndarray], fill_rule: str = "nonzero") -> np.n
     region = _ink(contours, fill_rule)
     probe = points + 0.5 * normal
     normal[~shapely.contains_xy(region, probe[:, 0], probe[:, 1])] *= -1  # every normal points into the ink
+    # a sample with ink on both sides is an overlapping contour's edge hidden inside another's
+    # ink (a crossbar's end inside a leg): no one sees a stroke there
+    back = points - 0.5 * normal
+    visible = ~shapely.contains_xy(region, back[:, 0], back[:, 1])
     index = np.arange(0, len(points), every)
+    index = index[visible[index]]
     points, normal = points[index], normal[index]
     chord = points[None, :, :] - points[:, None, :]
     distance = np.linalg.norm(chord, axis=-1)

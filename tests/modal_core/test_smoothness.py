@@ -91,15 +91,37 @@ def test_a_pinch_shows_as_stroke_width_change(rest):
     assert smoothness(rest, _apply(rest, pinch)).stroke_width_change > 0.25
 
 
-def _bar(width=20.0, height=150.0, spacing=0.5):
-    """A vertical bar's outline, samples `spacing` px apart, its four corners flagged."""
-    corners = np.array([[0, 0], [width, 0], [width, height], [0, height]], float)
+def _rectangle(x0, y0, x1, y1, spacing=0.5):
+    """A rectangle's outline, samples `spacing` px apart, and its four corners flagged."""
+    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
     points, flags = [], []
     for a, b in zip(corners, np.roll(corners, -1, axis=0)):
         n = int(np.linalg.norm(b - a) / spacing)
         points.append(a + (b - a) * (np.arange(n) / n)[:, None])
         flags.append(np.r_[True, np.zeros(n - 1, bool)])
-    return DrawnRest([np.vstack(points)], [np.concatenate(flags)])
+    return np.vstack(points), np.concatenate(flags)
+
+
+def _bar(width=20.0, height=150.0):
+    """A vertical bar, 0 ≤ x ≤ width, 0 ≤ y ≤ height."""
+    points, flags = _rectangle(0, 0, width, height)
+    return DrawnRest([points], [flags])
+
+
+def test_edges_hidden_inside_another_contours_ink_are_no_stroke():
+    # an A's crossbar drawn as its own contour, its left end inside the leg's ink (overlapping
+    # contours, filled as one): sliding that hidden end about inside the leg changes nothing anyone sees
+    leg, leg_corners = _rectangle(0, 0, 20, 150)
+    bar, bar_corners = _rectangle(10, 60, 100, 80)
+    rest = DrawnRest([leg, bar], [leg_corners, bar_corners])
+
+    def slide_hidden_end(c):
+        c = c.copy()
+        inside = (c[:, 0] <= 15) & (c[:, 1] >= 60) & (c[:, 1] <= 80)
+        c[inside, 0] -= 5
+        return c
+    frames = [np.stack([leg, leg]), np.stack([bar, slide_hidden_end(bar)])]  # per contour, two frames
+    assert smoothness(rest, frames).stroke_width_change < 1e-9
 
 
 def test_a_stroke_sheared_along_itself_keeps_its_width_and_a_pinch_does_not():
