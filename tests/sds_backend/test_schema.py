@@ -15,6 +15,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from modal_core.basis import MAX_EIGENMODES_PER_PART
 from sds_backend import protocol
 from sds_backend.jobs import make_job
 from sds_backend.optimize import ModalOptimization
@@ -119,7 +120,8 @@ BAD_FIELDS = [
     (("settings", "prior", "target"), [1], "must be an object"),
     (("settings", "prior", "target"), {"amplitudes": [[0.0] * 3], "phases": [0.0] * 3}, ".amplitudes must be 11 rows"),
     (("settings", "device"), ["cpu"], "one of auto, cpu, cuda"),
-    (("settings", "basis_options", "eigenmodes_per_part"), -3, "from 0 to 16"),
+    (("settings", "basis_options", "eigenmodes_per_part"), -3, "from 1 to 8"),
+    (("settings", "basis_options", "eigenmodes_per_part"), 0, "from 1 to 8"),
     (("settings", "learning_rates"), [1], "must be an object holding amplitude"),
     (("settings",), [1], "must be an object of settings"),
     (("settings", "steps"), deep, "got a list of 1 item"),  # nested 100 000 deep: no RecursionError
@@ -150,6 +152,11 @@ BAD_FIELDS = [
     (("basis", "amplitude_map", 0, 0), True, "got true"),
     (("basis", "amplitude_map", 0, 1), 1e300, "between -1000000 and 1000000"),  # inf in float32
 ]
+
+
+def test_the_schema_allows_exactly_the_eigenmode_counts_modal_core_computes():
+    # the protocol is imported by Blender without modal_core's solver, so it keeps its own copy
+    assert protocol.MAX_EIGENMODES_PER_PART == MAX_EIGENMODES_PER_PART
 
 
 @pytest.mark.parametrize("path,value,says", BAD_FIELDS, ids=[f"{field_name(p)}-{says}" for p, _, says in BAD_FIELDS])
