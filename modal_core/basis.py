@@ -28,6 +28,7 @@ from .eigen import ZERO_EIGENVALUE, relative_residuals, shift_scale, softest_mod
 from .errors import ModalCoreError
 from .fem import lumped_vertex_mass, rigid_fields, stiffness_matrix
 from .interpolate import interpolation_matrix
+from .joints import Joints, find_joints
 from .mesh import Mesh, mesh_region
 from .outline import CanvasTransform, Outline, filled_region
 from .parts import Partition, partition
@@ -98,6 +99,10 @@ class ModalBasis:
 
     def mass_matrix(self) -> sp.dia_matrix:
         return sp.diags(np.repeat(self.vertex_mass, 2))
+
+    def joints(self) -> Joints:
+        return find_joints(self.mesh.vertices, self.mesh.triangles, self.partition.blend, self.fields,
+                           self.modes, self.partition.names)
 
     def gram(self) -> np.ndarray:
         """ΦᵀMΦ of the orthogonalized basis: the identity."""

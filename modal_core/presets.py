@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .drive import A_MAX, HARMONICS, Drive, phase_groups
+from .joints import Joints
 
 PRESETS = {
     "sway": "Every part tilts together and the letter bends, like a reed in the wind",
@@ -30,9 +31,10 @@ def amplitude_for_peak(peak: float, a_max: float, harmonics: int) -> float:
 
 
 def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonics: int = HARMONICS,
-                 strength: float = 1.0) -> Drive:
+                 strength: float = 1.0, joints: Joints | None = None) -> Drive:
     """The drive for preset `name` on these modes (ModeInfo-like: .part, .kind, .layer); `strength`
-    scales every peak (1 is the preset as designed)."""
+    scales every peak (1 is the preset as designed). With the letter's `joints` (its basis's
+    `joints()`), the parts' turns and shifts keep every joint together (`Joints.keep_together`)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     if harmonics < 3:
@@ -78,4 +80,6 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
         share = strength * np.array([GAIT_SCALE[m.layer] for m in modes])[:, None] / k[None, :] ** 2
         amplitudes = rng.normal(0.0, 1.0, amplitudes.shape) * a_max * np.sqrt(harmonics) * share
         phases = rng.uniform(-np.pi, np.pi, len(groups))
+    if joints is not None:
+        amplitudes = joints.keep_together(amplitudes, phases[group])
     return Drive(amplitudes, phases, group, a_max=a_max)

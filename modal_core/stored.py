@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .basis import ModalBasis, ModeInfo
+from .joints import Joints, find_joints
 from .outline import CanvasTransform
 from .parts import PART_COLOURS
 
@@ -61,6 +62,9 @@ class StoredBasis:
             "key_units": np.ascontiguousarray(self.key_units, float),
             "amplitude_map": np.ascontiguousarray(self.amplitude_map, float).ravel(),
         }
+
+    def joints(self) -> Joints:
+        return find_joints(self.vertices, self.triangles, self.weights, self.fields, self.modes, self.part_names)
 
     @staticmethod
     def is_current(record) -> bool:

@@ -4,6 +4,7 @@ from bpy.props import EnumProperty, FloatProperty, IntProperty
 
 from ..modal_core.drive import phase_groups
 from ..modal_core.presets import MAX_STRENGTH, PRESETS, preset_drive
+from ..modal_core.stored import StoredBasis
 from . import animation
 from .modes import ModalCurveOperator, modal_object
 
@@ -27,7 +28,9 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
         letter = obj.modal_letter
         # Drivers off first, so filling the settings does not rewrite them at every field.
         animation.stop(obj)
-        drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed, strength=self.strength)
+        joints = StoredBasis.from_record(letter["basis"]).joints()  # parts turn without coming apart
+        drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed, strength=self.strength,
+                             joints=joints)
         animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
         letter.preset, letter.seed, letter.strength = self.preset, self.seed, self.strength
         animation.write_drivers(obj)

@@ -52,8 +52,9 @@ class ModeRow:
     smooth: Smoothness
 
 
-def preset_row(curve: ModalCurve, rest, face: str, letter: str, preset: str, strength: float = 1.0) -> ClipRow:
-    drive = preset_drive(preset, curve.basis.modes, strength=strength)
+def preset_row(curve: ModalCurve, rest, face: str, letter: str, preset: str, strength: float = 1.0,
+               joints=None) -> ClipRow:
+    drive = preset_drive(preset, curve.basis.modes, strength=strength, joints=joints)
     alphas = drive.coefficients(drive.loop_times(FRAMES_PER_LOOP))
     frames = curve.drawn(alphas)
     points = np.concatenate(frames, axis=1)
@@ -81,7 +82,8 @@ def measure(faces, letters: str = LETTERS, presets=tuple(PRESETS), with_modes: b
                 warnings.simplefilter("ignore")
                 curve = modal_curve(outline, letter)
             rest = curve.drawn_rest()
-            clips += [preset_row(curve, rest, face.slug, letter, p) for p in presets]
+            joints = curve.basis.joints()  # as Blender's Apply Preset plays them
+            clips += [preset_row(curve, rest, face.slug, letter, p, joints=joints) for p in presets]
             if with_modes:
                 modes += mode_rows(curve, rest, face.slug, letter)
     return clips, modes

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from modal_core.presets import PRESETS
+from modal_core.presets import PRESETS, preset_drive
 from modal_core.timeline import slider_values as predicted_sliders
 from tests.blender import harness
 from tests.blender.predict import (FONTS, control_points, displacements, drive_from_settings, evaluated_points,
@@ -57,13 +57,16 @@ def test_driven_curve_equals_modal_core(bpy, font):
 
 
 def test_every_preset_fills_the_drive_and_plays(bpy):
-    obj, _ = modal_letter(bpy)
+    obj, basis = modal_letter(bpy, body="R")
     letter = obj.modal_letter
     for preset in PRESETS:
         assert bpy.ops.mkt.apply_preset(preset=preset) == {'FINISHED'}
         assert letter.preset == preset
         amplitudes = np.array([m.amplitudes[:] for m in letter.modes])
         assert np.abs(amplitudes).max() > 0
+        # modal_core's preset with the letter's joints kept together (read from the stored basis)
+        expected = preset_drive(preset, basis.modes, a_max=letter.a_max, joints=basis.joints())
+        np.testing.assert_allclose(amplitudes, expected.amplitudes, rtol=1e-5, atol=1e-5)
         bpy.context.scene.frame_set(5)
         np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 5), atol=1e-6)
         assert np.abs(slider_values(obj)).max() > 1e-3
