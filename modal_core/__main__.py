@@ -1,4 +1,4 @@
-"""Command line: `python -m modal_core basis|gallery|parts ...`."""
+"""Command line: `python -m modal_core basis|gallery|parts|export ...`."""
 from __future__ import annotations
 
 import argparse
@@ -10,6 +10,7 @@ from pathlib import Path
 
 from .basis import BasisOptions, compute_basis
 from .errors import ModalCoreError
+from .export.frames import DEFAULT_SIZE, DEFAULT_TOLERANCE
 from .glyph import load_glyph
 from .typefaces import default_font
 
@@ -62,6 +63,27 @@ def _print_summary(summary: dict):
     print("time   " + "  ".join(f"{k} {v:.1f} ms" for k, v in summary["timings_ms"].items()))
 
 
+def _export(args):
+    from .export import frame_loop, write_lottie, write_svg
+    from .export.frames import ExportError, writable_target
+    from .export.sources import result_frames
+    fill = args.fill.lstrip("#")
+    if len(fill) != 6 or any(c not in string.hexdigits for c in fill):
+        raise ExportError(f"--fill {args.fill!r} is not a colour #rrggbb, e.g. #0a1030")
+    targets = [(args.lottie, ".json"), (args.svg, ".svg")]
+    for path, suffix in targets:  # every target checked before any work, so none is half-done
+        if path:
+            writable_target(path, suffix)
+    glyph = result_frames(args.result, tuple(int(fill[i:i + 2], 16) / 255 for i in (0, 2, 4)))
+    loop = frame_loop([glyph], args.fps, size=args.size)
+    if args.svg_frame is not None and not 0 <= args.svg_frame < loop.n_frames:
+        raise ExportError(f"--svg-frame {args.svg_frame} is outside the loop's {loop.n_frames} frames (0 to {loop.n_frames - 1})")
+    if args.lottie:
+        print(f"wrote {write_lottie(loop, args.lottie, glyph.name, args.tolerance)}")
+    if args.svg:
+        print(f"wrote {write_svg(loop, args.svg, args.svg_frame, args.tolerance)}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m modal_core", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -75,7 +97,20 @@ def main(argv=None) -> int:
     p.add_argument("--font", default=None)
     p.add_argument("--letters", default=string.ascii_uppercase, type=_letters)
     p.add_argument("--out", required=True, type=_png_path, help="PNG path")
+    p = sub.add_parser("export", help="a backend result.json (in its job folder) as Lottie and/or SVG")
+    p.add_argument("result", help="the job folder's result.json (job.json beside it holds its basis)")
+    p.add_argument("--lottie", help="Lottie .json to write")
+    p.add_argument("--svg", help="animated .svg to write")
+    p.add_argument("--svg-frame", type=int, default=None, help="write one frame as a still SVG instead")
+    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    p.add_argument("--size", type=int, default=DEFAULT_SIZE, help=f"px on the picture's longer side (default {DEFAULT_SIZE})")
+    p.add_argument("--fill", default="#000000", help="ink colour as #rrggbb (default black)")
+    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
+                   help=f"px the file may leave the exact frames by, merging segments and dropping keys "
+                        f"(default {DEFAULT_TOLERANCE}; 0: every segment and frame)")
     args = parser.parse_args(argv)
+    if args.command == "export" and not (args.lottie or args.svg):
+        parser.error("export needs --lottie FILE, --svg FILE or both")
 
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -92,6 +127,8 @@ def main(argv=None) -> int:
                 outline = load_glyph(args.font or default_font(), args.letter)
                 mode_gallery(modal_curve(outline, args.letter, options=_options(args)), args.out)
                 print(f"wrote {args.out}")
+            elif args.command == "export":
+                _export(args)
             else:
                 from .gallery import parts_sheet
                 font = args.font or default_font()

@@ -6,13 +6,14 @@ process outlives the extension.
 """
 import bpy
 
-from . import animation, drive, modes, preferences, prompt, properties, render, tasks
+from . import animation, drive, export, modes, preferences, prompt, properties, render, tasks
 
 classes = (
     *preferences.classes,
     *modes.classes,
     *drive.classes,
     *render.classes,
+    *export.classes,
     *prompt.classes,
 )
 
@@ -22,11 +23,13 @@ def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     animation.register()
+    export.register()
     tasks.register()
 
 
 def unregister():
     tasks.unregister()
+    export.unregister()
     animation.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

@@ -184,6 +184,10 @@ class MKT_PT_render(_ModalSubpanel, bpy.types.Panel):
     def draw(self, context):
         self.layout.operator("mkt.setup_render", icon='CAMERA_DATA')
         self.layout.prop(context.scene.render, "engine")
+        row = self.layout.row(align=True)  # the selected letters (a title: all of them) in one file
+        row.operator("mkt.export_lottie", text="Lottie", icon='EXPORT')
+        row.operator("mkt.export_svg", text="SVG", icon='EXPORT')
+        row.operator("mkt.export_video", text="Video", icon='FILE_MOVIE')
 
 
 classes = (

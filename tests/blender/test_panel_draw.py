@@ -438,7 +438,8 @@ STATES = (no_object, text, modal, driven_by_gait, baked, job_running, job_failed
           shape_keys_cleared, setup_running)
 SIDEBAR = ("MKT_PT_letter", "MKT_PT_modes", "MKT_PT_drive", "MKT_PT_drive_amplitudes", "MKT_PT_prompt",
            "MKT_PT_render")
-ALWAYS = ("MKT_PT_letter.draw", "MKT_Preferences.draw", "STATUSBAR_HT_header+status.draw")
+ALWAYS = ("MKT_PT_letter.draw", "MKT_Preferences.draw", "STATUSBAR_HT_header+status.draw",
+          "TOPBAR_MT_file_export+export.menu_export")
 ALL = tuple(sorted(ALWAYS + tuple(f"{name}.draw" for name in SIDEBAR[1:])))
 DAMAGED = tuple(sorted(ALWAYS + ("MKT_PT_prompt.draw", "MKT_PT_render.draw")))  # no sliders, no drive
 
@@ -485,7 +486,9 @@ def _expect_modal(obj, drawn, tasks, still="Still: sliders are free"):
     assert [op for op, _ in drive.operators] == ["mkt.apply_preset", "mkt.apply_drive", "mkt.remove_drive",
                                                  "mkt.bake_drive", "mkt.unbake_drive"]
     render = drawn["MKT_PT_render.draw"]
-    assert render.operators == [("mkt.setup_render", True)] and render.properties == ["engine"]
+    # no camera in these states: the video export waits for Set Up Render
+    assert render.operators == [("mkt.setup_render", True), ("mkt.export_lottie", True), ("mkt.export_svg", True),
+                                ("mkt.export_video", False)] and render.properties == ["engine"]
     if not tasks.JOBS:
         assert drawn["MKT_PT_prompt.draw"].operators == [("mkt.animate_from_prompt", True)]
     return dict(drive.operators)
