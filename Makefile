@@ -22,7 +22,7 @@ FETCH := $(PY) -m pip download --quiet --only-binary=:all: --no-deps --dest whee
 COMPILED_PINS = $(shell grep -E '^(scipy|shapely|triangle)==' requirements-core.txt)
 PURE_PINS = $(shell grep -E '^(fonttools|threadpoolctl)==' requirements-core.txt)
 
-.PHONY: demo test test-blender bench gpu-check extension clean
+.PHONY: demo test test-blender bench gpu-check extension clean players
 
 $(VENV)/.installed: $(REQUIREMENTS)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -56,15 +56,23 @@ demo: extension
 	mkdir -p out
 	$(PY) -m modal_core gallery --letter K --out out/K_modes.png
 	$(PY) -m modal_core parts --out out/parts_dejavu_sans.png
+	$(PY) -m modal_core parts --letters abcdefghijklmnopqrstuvwxyz --out out/parts_lowercase.png
+	$(PY) -m modal_core parts --letters 0123456789 --out out/parts_digits.png
 	$(PY) -m tests.blender.demo --out out
 	@echo "demo: open out/K_loop.gif (K, built-in font, Cycles) and out/K_loop.blend in Blender;"
 	@echo "      out/presets_sheet.png shows every preset on K A R S W (built-in font, as Blender plays them),"
 	@echo "      out/K_modes.png every mode of K at slider +-1, out/parts_dejavu_sans.png the parts of A-Z"
+	@echo "      out/parts_lowercase.png and out/parts_digits.png the parts of a-z and 0-9 (DejaVu Sans)"
 
-test: $(VENV)/.installed $(NUMPY2_VENV)/.installed
+test: $(VENV)/.installed $(VENV)/.cluster $(NUMPY2_VENV)/.installed players
 	$(PY) -m pytest tests -q
 	$(NUMPY2_VENV)/bin/python -m pytest -q $(NUMPY2_TESTS)
 	$(if $(filter 4.5,$(BLENDER)),$(MAKE) --no-print-directory test-blender BLENDER=5.0)
+
+# Ray (the batch tests' local cluster, tests/sds_backend/test_batch.py): the suite's venv only.
+$(VENV)/.cluster: requirements-cluster.txt $(VENV)/.installed
+	$(PY) -m pip install --quiet -r requirements-cluster.txt
+	touch $@
 
 $(NUMPY2_VENV)/.installed: requirements-core.txt requirements-test.txt
 	test -x $(NUMPY2_VENV)/bin/python || $(PYTHON) -m venv $(NUMPY2_VENV)
@@ -74,11 +82,23 @@ $(NUMPY2_VENV)/.installed: requirements-core.txt requirements-test.txt
 	touch $@
 
 # The Blender integration tests alone, on BLENDER (`make test-blender BLENDER=5.0`).
-test-blender: $(VENV)/.installed
+test-blender: $(VENV)/.installed players
 	$(PY) -m pytest tests/blender -q
 
-bench: extension
+# The players the export tests hold our files to: Debian's Chromium (installed here when missing and
+# root), lottie-web and playwright-core from npm (tests/players); rlottie-python is in requirements-test.txt.
+players: tests/players/node_modules/.installed
+	test -x /usr/bin/chromium || [ "$$(id -u)" != 0 ] || { apt-get update && apt-get install -y chromium; }
+	@test -x /usr/bin/chromium || { echo "the export tests need Debian's chromium: apt-get install -y chromium (as root)"; exit 1; }
+
+tests/players/node_modules/.installed: tests/players/package.json tests/players/package-lock.json
+	cd tests/players && npm ci --no-audit --no-fund
+	touch $@
+
+bench: extension $(VENV)/.cluster
 	$(PY) -m modal_core.bench
+	$(PY) -m modal_core.export.bench
+	$(PY) -m sds_backend.batch.bench --jobs 4
 	$(PY) -m tests.blender.bench
 
 # A GPU day in one command: the raster and full-size SDS benchmarks (and, with MODEL=folder, a 50-step

@@ -1,10 +1,11 @@
-"""`python -m sds_backend run|resume|validate JOB_DIR`, plus `new` and `tiny-prior` helpers."""
+"""`python -m sds_backend run|resume|validate JOB_DIR`, plus `new` and `tiny-prior` helpers, and
+`batch new|run|cancel` for many jobs (sds_backend.batch)."""
 from __future__ import annotations
 
 import argparse
 import sys
 
-from . import protocol
+from . import batch, protocol
 
 
 def main(argv=None) -> int:
@@ -21,7 +22,11 @@ def main(argv=None) -> int:
     new.add_argument("--settings", default="{}", help="JSON object of settings to override")
     tiny = sub.add_parser("tiny-prior", help="write a tiny random text-to-video pipeline (for tests)")
     tiny.add_argument("folder")
+    batch.add_parser(sub)
     args = parser.parse_args(argv)
+
+    if args.command == "batch":
+        return batch.main(args)
 
     if args.command in ("run", "resume"):
         from .runner import run_job

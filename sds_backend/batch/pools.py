@@ -1,0 +1,141 @@
+"""Where a batch's jobs run: a local pool of subprocesses, or Ray tasks on a cluster.
+
+Both take a job folder and hand back its Outcome (execute.run_batch_job) and retry a job whose
+runner was lost; neither schedules anything beyond that: Ray places the tasks.
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import queue
+import socket
+from pathlib import Path
+
+from .execute import RunnerLost, run_batch_job
+
+CONNECT_TIMEOUT_S = 3
+# Ray's head (and its client server) speak gRPC: to HTTP/2's client preface and an empty SETTINGS
+# frame a gRPC server answers with a SETTINGS frame (type 4 in the frame header's fourth byte);
+# ray.init would wait a minute or more on any other server.
+HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+HTTP2_SETTINGS = 4
+RAY_MISSING = ("Ray is not installed in this Python; install the cluster extra with "
+               "`pip install -r requirements-cluster.txt`, or leave out --ray to use the local pool")
+
+
+class PoolError(RuntimeError):
+    """The pool cannot start (Ray missing, the cluster unreachable); the message says what to do."""
+
+
+def _lost_outcome(job_dir: Path, tries: int, exc: BaseException) -> dict:
+    return {"folder": job_dir.name, "status": "failed", "resumed_from": None, "seconds": 0.0,
+            "message": f"its runner was lost {tries} time(s), the last: {exc}; run the batch again to resume it"}
+
+
+class LocalPool:
+    """`workers` jobs at a time on this machine, one per GPU when there are GPUs."""
+
+    def __init__(self, workers: int, cpus_per_job: int, retries: int, gpus: int = 0):
+        self.workers, self.cpus, self.retries = workers, cpus_per_job, retries
+        self.slots: queue.Queue = queue.Queue()
+        for slot in range(workers):
+            self.slots.put(str(slot) if gpus else None)
+        self.executor = concurrent.futures.ThreadPoolExecutor(workers)
+        self.pending: dict = {}
+        self.describe = f"local pool, {workers} worker(s), {cpus_per_job} CPU(s) per job" + \
+            (f", one GPU each of {gpus}" if gpus else "")
+
+    def _run(self, job_dir: Path, cancel_file: Path) -> dict:
+        gpu = self.slots.get()
+        try:
+            for attempt in range(self.retries + 1):
+                try:
+                    return run_batch_job(job_dir, cancel_file, self.cpus, gpu)
+                except RunnerLost as exc:
+                    if attempt == self.retries:
+                        return _lost_outcome(job_dir, attempt + 1, exc)
+        finally:
+            self.slots.put(gpu)
+
+    def submit(self, job_dir: Path, cancel_file: Path) -> None:
+        self.pending[self.executor.submit(self._run, job_dir, cancel_file)] = job_dir
+
+    def wait(self, timeout: float) -> list[dict]:
+        done, _ = concurrent.futures.wait(self.pending, timeout, return_when=concurrent.futures.FIRST_COMPLETED)
+        return [future.result() for future in done if self.pending.pop(future)]
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True)
+
+
+def check_reachable(address: str) -> None:
+    """Refuse an address nothing listens on within seconds (ray.init would retry for a minute)."""
+    if address == "auto":
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not (host and port.isdigit()):
+        raise PoolError(f"--ray {address!r} is not HOST:PORT (e.g. 127.0.0.1:6379, ray://head:10001) or auto")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), CONNECT_TIMEOUT_S) as connection:
+            connection.sendall(HTTP2_PREFACE)
+            reply = connection.recv(9)
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, socket.timeout) else (exc.strerror or str(exc))
+        raise PoolError(f"no Ray cluster answers at {address} ({reason}); start one with `ray start --head` "
+                        "(see the README's batch section) or check the address") from None
+    if len(reply) < 4 or reply[3] != HTTP2_SETTINGS:
+        raise PoolError(f"something answers at {address}, but not a Ray cluster (it does not speak gRPC); check the "
+                        "port: `ray start --head` prints the address to use")
+
+
+class RayPool:
+    """Each job a Ray task asking for its CPUs (and a GPU where the cluster has them), retried when
+    its worker or runner is lost. Job folders must be at the same path on every node (a shared
+    filesystem), as must this code."""
+
+    def __init__(self, address: str, cpus_per_job: int, retries: int, gpus_per_job: float | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise PoolError(RAY_MISSING) from None
+        check_reachable(address)
+        from .execute import CODE_ROOT
+        try:
+            # workers import this package (the task) from the same path as here
+            ray.init(address=address, logging_level="ERROR", log_to_driver=False,
+                     runtime_env={"env_vars": {"PYTHONPATH": str(CODE_ROOT)}})
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise PoolError(f"cannot join the Ray cluster at {address}: {str(exc).strip().rstrip('.')}"
+                            + "; start one with `ray start --head` or check the address") from None
+        self.ray = ray
+        resources = ray.cluster_resources()
+        if gpus_per_job is None:
+            gpus_per_job = 1 if resources.get("GPU", 0) >= 1 else 0
+        self.task = ray.remote(run_batch_job).options(
+            num_cpus=cpus_per_job, num_gpus=gpus_per_job, max_retries=retries, retry_exceptions=[RunnerLost])
+        self.cpus, self.retries, self.pending = cpus_per_job, retries, {}
+        self.workers = max(1, int(resources.get("CPU", 1) // cpus_per_job))
+        self.describe = (f"Ray cluster at {address}: {resources.get('CPU', 0):g} CPU(s), {resources.get('GPU', 0):g} "
+                         f"GPU(s); per job {cpus_per_job} CPU(s), {gpus_per_job:g} GPU(s)")
+
+    def submit(self, job_dir: Path, cancel_file: Path) -> None:
+        self.pending[self.task.remote(str(job_dir), str(cancel_file), self.cpus)] = job_dir
+
+    def wait(self, timeout: float) -> list[dict]:
+        if not self.pending:
+            return []
+        ready, _ = self.ray.wait(list(self.pending), num_returns=len(self.pending), timeout=timeout)
+        outcomes = []
+        for ref in ready:
+            job_dir = self.pending.pop(ref)
+            try:
+                outcomes.append(self.ray.get(ref))
+            except self.ray.exceptions.RayError as exc:  # retries spent: the worker or runner kept dying
+                outcomes.append(_lost_outcome(job_dir, self.retries + 1, _first_line(exc)))
+        return outcomes
+
+    def close(self) -> None:
+        self.ray.shutdown()
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
