@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 from threadpoolctl import threadpool_limits
 
 from .drive import phase_groups
@@ -187,14 +186,6 @@ def mass_weighted_gram_schmidt(raw: np.ndarray, dof_mass: np.ndarray, accept=Non
     return q[:, :len(kept)], kept, np.asarray(retained)
 
 
-def _mesh_components(mesh: Mesh) -> int:
-    t = mesh.triangles
-    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
-    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
-    adj = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(mesh.n_vertices,) * 2)
-    return connected_components(adj, directed=False)[0]
-
-
 def _nonrigid(values, vectors, scale):
     keep = values > ZERO_EIGENVALUE * scale
     return values[keep], vectors[:, keep]
@@ -277,7 +268,7 @@ def _compute_basis(outline: Outline, letter: str | None, options: BasisOptions) 
     lap("parts")
 
     n_parts, n_eig = parts.n_parts, options.eigenmodes_per_part
-    n_rigid_global = 3 * _mesh_components(mesh)
+    n_rigid_global = 3 * len(np.unique(parts.vertex_pieces))  # each piece of ink moves rigidly on its own
     n_whole = 1 + (3 + n_eig) * n_parts if options.global_only else 1
     values, vectors = softest_modes(K, M, n_rigid_global + n_whole + 2, scale)
     residual = float(relative_residuals(K, M, values, vectors)[n_rigid_global:].max())

@@ -130,7 +130,8 @@ def mesh_region(region, n_points: int = BOUNDARY_POINTS, triangles_per_mesh: int
             segments.append(offset + np.column_stack([np.arange(n), (np.arange(n) + 1) % n]))
             offset += n
         for hole in poly.interiors:
-            holes.append(Polygon(hole).representative_point().coords[0])
+            # a point of the counter itself, not of ink inside it (a dotted zero's dot)
+            holes.append(Polygon(hole).difference(coarse).representative_point().coords[0])
     pslg = {"vertices": np.vstack(vertices), "segments": np.vstack(segments)}
     if holes:
         pslg["holes"] = np.asarray(holes)

@@ -2,8 +2,10 @@
 
 Seeds from the table (glyph-box coordinates) snap to the medial axis; the axis is partitioned by
 growing out from the seeds along the axis (multi-source shortest paths); every mesh vertex and
-outline point takes the label of its nearest axis point. A character outside the table gets
-2–4 parts from its axis (farthest-point seeds, so branch tips), with a warning.
+outline point takes the label of its nearest axis point in its own piece of ink. A character
+outside the table gets 2–4 parts from its axis (farthest-point seeds, so branch tips), with a
+warning. Every piece of ink (the dot of an i, an accent) is at least one part of its own, in or out
+of the table: a part never spans a gap, so each piece keeps its own rigid motion.
 """
 from __future__ import annotations
 
@@ -15,7 +17,8 @@ from importlib import resources
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
+import shapely
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
@@ -37,12 +40,14 @@ class PartSpec:
     name: str
     seed: tuple[float, float]  # (u, v) in the ink's box: u from the left, v up from the bottom
     joint_band: float  # width of the smooth weight transition, as a fraction of glyph height
+    optional: bool = False  # a part only some faces draw apart (the dot of a dotted zero): see partition
 
 
 @lru_cache(maxsize=1)
 def part_table() -> dict[str, tuple[PartSpec, ...]]:
     data = json.loads(resources.files(__package__).joinpath("data/parts.json").read_text())
-    return {letter: tuple(PartSpec(p["name"], tuple(p["seed"]), float(p["joint_band"])) for p in parts)
+    return {letter: tuple(PartSpec(p["name"], tuple(p["seed"]), float(p["joint_band"]), bool(p.get("optional", False)))
+                          for p in parts)
             for letter, parts in data["letters"].items()}
 
 
@@ -56,15 +61,60 @@ class Partition:
     weights: np.ndarray  # (P, N) the paper's w_r on mesh vertices: 1 inside, 0 outside, ramped across a joint band
     blend: np.ndarray  # (P, N) a smooth partition of unity: how much of each part's rigid motion a vertex follows
     automatic: bool
+    vertex_pieces: np.ndarray  # (N,) piece of ink (mesh component) of every mesh vertex
+    axis_pieces: np.ndarray  # (A,) piece of ink of every axis node
+    vertex_tree: cKDTree  # mesh vertices, to find which piece an arbitrary point lies in
 
     @property
     def n_parts(self) -> int:
         return len(self.names)
 
     def label_points(self, points: np.ndarray) -> np.ndarray:
-        """Part of arbitrary canvas points: the label of the nearest axis point."""
-        _, nearest = self.axis.tree.query(np.asarray(points, float).reshape(-1, 2))
-        return self.axis_labels[nearest]
+        """Part of arbitrary canvas points: the label of the nearest axis point in the point's piece
+        of ink (the piece of its nearest mesh vertex), so a dot's outline never joins the stem."""
+        points = np.asarray(points, float).reshape(-1, 2)
+        pieces = self.vertex_pieces[self.vertex_tree.query(points)[1]]
+        return self.axis_labels[_nearest_in_piece(self.axis, self.axis_pieces, points, pieces)]
+
+
+def mesh_pieces(mesh: Mesh) -> np.ndarray:
+    """The connected piece (mesh component) of every vertex."""
+    t = mesh.triangles
+    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    adjacency = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(mesh.n_vertices,) * 2)
+    return connected_components(adjacency, directed=False)[1]
+
+
+def _nearest_in_piece(axis: MedialAxis, axis_pieces: np.ndarray, points: np.ndarray, pieces: np.ndarray) -> np.ndarray:
+    """Index of the nearest axis node in each point's own piece (every piece holds axis nodes)."""
+    if len(np.unique(axis_pieces)) == 1:
+        return axis.tree.query(points)[1]
+    nearest = np.empty(len(points), int)
+    for piece in np.unique(pieces):
+        nodes = np.flatnonzero(axis_pieces == piece)
+        here = pieces == piece
+        nearest[here] = nodes[cKDTree(axis.nodes[nodes]).query(points[here])[1]]
+    return nearest
+
+
+def _axis_in_every_piece(region, mesh: Mesh, vertex_tree: cKDTree, vertex_pieces: np.ndarray, axis: MedialAxis):
+    """The axis, plus one isolated node for each piece of ink the pruned axis misses (a dot or a
+    short accent prunes to nothing): its vertex farthest from the outline. Returns the axis and
+    the piece of every node."""
+    node_pieces = vertex_pieces[vertex_tree.query(axis.nodes)[1]]
+    missing = np.setdiff1d(np.unique(vertex_pieces), node_pieces)
+    if not len(missing):
+        return axis, node_pieces
+    centres, radii = [], []
+    for piece in missing:
+        vertices = mesh.vertices[vertex_pieces == piece]
+        depth = shapely.distance(region.boundary, shapely.points(vertices))
+        centres.append(vertices[np.argmax(depth)])
+        radii.append(depth.max())
+    graph = sp.block_diag((axis.graph, sp.csr_matrix((len(missing), len(missing))))).tocsr()
+    return (MedialAxis(np.vstack([axis.nodes, centres]), np.concatenate([axis.radius, radii]), graph),
+            np.concatenate([node_pieces, missing]))
 
 
 def _seed_positions(specs, bounds) -> np.ndarray:
@@ -84,8 +134,9 @@ def _snap_distinct(axis: MedialAxis, positions: np.ndarray) -> np.ndarray:
     return np.asarray(chosen)
 
 
-def _grow(axis: MedialAxis, seed_nodes: np.ndarray) -> np.ndarray:
-    """Label every axis node by its nearest seed along the axis; other axis components by proximity."""
+def _grow(axis: MedialAxis, seed_nodes: np.ndarray, axis_pieces: np.ndarray) -> np.ndarray:
+    """Label every axis node by its nearest seed along the axis; axis fragments no seed reaches,
+    by proximity within their piece of ink (every piece holds a seed)."""
     dist, _, sources = dijkstra(axis.graph, directed=False, indices=seed_nodes,
                                 return_predecessors=True, min_only=True)
     part_of_seed = np.full(len(axis), -1)
@@ -93,9 +144,10 @@ def _grow(axis: MedialAxis, seed_nodes: np.ndarray) -> np.ndarray:
     labels = np.full(len(axis), -1)
     reached = np.isfinite(dist)
     labels[reached] = part_of_seed[sources[reached]]
-    if not reached.all():
-        _, nearest = cKDTree(axis.nodes[reached]).query(axis.nodes[~reached])
-        labels[~reached] = labels[reached][nearest]
+    for piece in np.unique(axis_pieces[~reached]):
+        known = np.flatnonzero(reached & (axis_pieces == piece))
+        lost = np.flatnonzero(~reached & (axis_pieces == piece))
+        labels[lost] = labels[known[cKDTree(axis.nodes[known]).query(axis.nodes[lost])[1]]]
     return labels
 
 
@@ -172,26 +224,42 @@ def blend_weights(mesh: Mesh, labels: np.ndarray, bands: list[float], glyph_heig
 
 
 def partition(region, mesh: Mesh, letter: str | None) -> Partition:
-    axis = medial_axis(region)
-    nearest_axis_node = axis.tree.query(mesh.vertices)[1]
+    vertex_pieces, vertex_tree = mesh_pieces(mesh), cKDTree(mesh.vertices)
+    axis, axis_pieces = _axis_in_every_piece(region, mesh, vertex_tree, vertex_pieces, medial_axis(region))
+    nearest_axis_node = _nearest_in_piece(axis, axis_pieces, mesh.vertices, vertex_pieces)
+    n_pieces = len(np.unique(vertex_pieces))
     height = region.bounds[3] - region.bounds[1]
     specs = part_table().get(letter) if letter else None
     if specs:
         seed_nodes = _snap_distinct(axis, _seed_positions(specs, region.bounds))
-        axis_labels = _grow(axis, seed_nodes)
-        vertex_labels = axis_labels[nearest_axis_node]
+        # an optional part is kept only where its seed lands on a piece of ink no other part holds
+        required = np.array([not s.optional for s in specs])
+        kept = required | ~np.isin(axis_pieces[seed_nodes], axis_pieces[seed_nodes[required]])
+        specs, seed_nodes = [s for s, keep in zip(specs, kept) if keep], seed_nodes[kept]
         names, bands = [s.name for s in specs], [s.joint_band for s in specs]
-        counts = np.bincount(vertex_labels, minlength=len(specs))
+        # a piece of ink the table has no seed for (this face draws the letter in more pieces)
+        # still moves on its own: one more part, seeded at its deepest axis node
+        for piece in np.setdiff1d(np.unique(axis_pieces), axis_pieces[seed_nodes]):
+            nodes = np.flatnonzero(axis_pieces == piece)
+            seed_nodes = np.append(seed_nodes, nodes[np.argmax(axis.radius[nodes])])
+            names.append(f"piece{len(names) + 1}")
+            bands.append(AUTOMATIC_JOINT_BAND)
+            warnings.warn(f"{letter!r} has a piece of ink with no seed in the part table; it moves as "
+                          f"its own part {names[-1]!r}", stacklevel=2)
+        axis_labels = _grow(axis, seed_nodes, axis_pieces)
+        vertex_labels = axis_labels[nearest_axis_node]
+        counts = np.bincount(vertex_labels, minlength=len(names))
         if counts.min() < MIN_PART_VERTICES:
             raise ModalCoreError(f"part {names[int(np.argmin(counts))]!r} of {letter!r} covers almost none of "
                                  "this glyph; the typeface's form is far from the part table's")
     else:
-        warnings.warn(f"{letter!r} has no entry in the part table (uppercase A–Z only); "
+        warnings.warn(f"{letter!r} has no entry in the part table (A–Z, a–z, 0–9); "
                       "parts were found automatically from the medial axis", stacklevel=2)
-        # fewer parts until each covers a real piece of the glyph (a short branch may hold none)
-        for n_parts in range(automatic_part_count(axis), 0, -1):
+        # fewer parts until each covers a real piece of the glyph (a short branch may hold none),
+        # never fewer than the pieces of ink: farthest-point seeding gives each piece a seed first
+        for n_parts in range(max(automatic_part_count(axis), n_pieces), n_pieces - 1, -1):
             seed_nodes = _automatic_seeds(axis, n_parts)
-            axis_labels = _grow(axis, seed_nodes)
+            axis_labels = _grow(axis, seed_nodes, axis_pieces)
             vertex_labels = axis_labels[nearest_axis_node]
             if np.bincount(vertex_labels, minlength=n_parts).min() >= MIN_PART_VERTICES:
                 break
@@ -199,4 +267,5 @@ def partition(region, mesh: Mesh, letter: str | None) -> Partition:
         bands = [AUTOMATIC_JOINT_BAND] * len(seed_nodes)
     return Partition(names, axis, axis_labels, axis.nodes[seed_nodes], vertex_labels,
                      pinning_weights(mesh.vertices, vertex_labels, bands, height),
-                     blend_weights(mesh, vertex_labels, bands, height), automatic=not specs)
+                     blend_weights(mesh, vertex_labels, bands, height), automatic=not specs,
+                     vertex_pieces=vertex_pieces, axis_pieces=axis_pieces, vertex_tree=vertex_tree)

@@ -167,7 +167,7 @@ def test_four_eigenmodes_per_part_ablation():
     assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() < 1e-8
 
 
-@pytest.mark.parametrize("char", ["k", "a", "8", "&", "\u00df", "%", "@"])
+@pytest.mark.parametrize("char", ["&", "\u00df", "%", "@", "?", "\u00e9"])
 def test_characters_outside_the_table_get_two_to_four_automatic_parts(char):
     with pytest.warns(UserWarning, match="no entry in the part table"):
         basis = compute_basis(load_glyph(default_font(), char), char)
@@ -178,8 +178,7 @@ def test_characters_outside_the_table_get_two_to_four_automatic_parts(char):
 
 
 def test_multi_component_glyph_keeps_rigid_zeros_per_component():
-    with pytest.warns(UserWarning):
-        basis = compute_basis(load_glyph(default_font(), "i"), "i")  # stem and dot
+    basis = compute_basis(load_glyph(default_font(), "i"), "i")  # stem and dot
     assert len(basis.rigid_eigenvalues) == 6
     assert np.abs(basis.gram() - np.eye(basis.n_modes)).max() < 1e-8
 
@@ -197,8 +196,8 @@ def test_summary_is_complete(k_basis):
 def test_letters_in_table_cover_alphabet():
     from modal_core.parts import part_table
     table = part_table()
-    assert sorted(table) == list(string.ascii_uppercase)
-    assert sum(len(v) for v in table.values()) == 75
+    assert set(string.ascii_uppercase) <= set(table)
+    assert sum(len(table[c]) for c in string.ascii_uppercase) == 75
     for parts in table.values():
         assert 2 <= len(parts) <= 4
         assert len({p.name for p in parts}) == len(parts)

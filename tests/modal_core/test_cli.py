@@ -34,8 +34,8 @@ def test_bad_font_is_a_clear_error_and_writes_nothing(tmp_path):
     assert not target.exists()
 
 
-def test_lowercase_warns_but_works():
-    out = run("basis", "--letter", "g")
+def test_character_outside_the_table_warns_but_works():
+    out = run("basis", "--letter", "&")
     assert out.returncode == 0, out.stderr
     assert "automatic" in out.stdout and "no entry in the part table" in out.stderr
 

@@ -185,3 +185,14 @@ def test_a_mesh_that_would_refine_forever_stops_with_the_place(monkeypatch):
     monkeypatch.setattr(outline_module, "SLIVER_AREA", 0.0)  # keep the slivers: Triangle never ended on them
     with pytest.raises(OutlineError, match=r"nearly touches itself near \("):
         mesh_region(filled_region(_builtin_q()))
+
+
+def test_ink_inside_a_counter_leaves_the_counter_a_hole():
+    # JetBrains Mono's dotted zero: the counter's own representative point fell on the dot, so the
+    # whole counter was meshed as ink (18 261 px² of mesh for 10 603 of ink) and the dot lost
+    outline = load_glyph(typeface("jetbrains_mono").path, "0")
+    region = filled_region(outline.transformed(outline.canvas_transform()))
+    mesh = mesh_region(region)
+    a, b, c = (mesh.vertices[mesh.triangles[:, k]] for k in range(3))
+    area = 0.5 * np.abs(np.cross(b - a, c - a)).sum()
+    assert abs(area - region.area) < 0.1 * region.area  # the coarse boundary cuts corners
