@@ -1,6 +1,7 @@
-"""The extension's preferences (the backend's Python, the model, device, default steps and seed) and
-Set Up Backend, which makes that Python: a virtual environment in the extension's user directory
-with the backend's requirements, installed by pip only when Blender may go online.
+"""The extension's preferences (the backend's Python, the model, device, an optional Ray cluster,
+default steps and seed) and Set Up Backend, which makes that Python: a virtual environment in the
+extension's user directory with the backend's requirements, installed by pip only when Blender may
+go online.
 """
 import sys
 import textwrap
@@ -17,6 +18,7 @@ from .backend import EXTENSION_ROOT, venv_python
 # key of its user directory, which survives upgrades (the extension's own folder does not).
 ADDON = __package__.rpartition(".")[0]
 REQUIREMENTS = EXTENSION_ROOT / "requirements-backend.txt"
+CLUSTER_REQUIREMENTS = EXTENSION_ROOT / "requirements-cluster.txt"  # Ray, for jobs sent to a cluster
 # requirements-backend.txt pins numpy 1.26 (as the bpy 4.2-5.0 wheels do): wheels for Python 3.11 only.
 SETUP_PYTHON = (3, 11)
 OFFLINE = ("Online access is off (Preferences > System > Network): Set Up Backend downloads torch and "
@@ -48,6 +50,12 @@ class MKT_Preferences(bpy.types.AddonPreferences):
             ('auto', "Auto", "The GPU when the backend's torch sees one, else the CPU"),
             ('cuda', "GPU (CUDA)", "Fail clearly when there is no GPU"),
             ('cpu', "CPU", "Very slow with the real model; for trying things out")])
+    ray_address: StringProperty(
+        name="Ray Cluster",
+        description="Run Animate from Prompt's jobs on this Ray cluster (HOST:PORT, ray://HOST:PORT or auto); "
+                    "empty runs them on this machine. The cluster's nodes must see the jobs folder in this "
+                    "extension's user directory at the same path (a shared filesystem: see the README's "
+                    "Batches section), and the backend Python needs requirements-cluster.txt")
     steps: IntProperty(name="Steps", default=DEFAULT_SETTINGS["steps"], min=1, soft_max=2000,
                        description="Optimization steps of a new Animate from Prompt run")
     seed: IntProperty(name="Seed", default=DEFAULT_SETTINGS["seed"], min=0,
@@ -78,6 +86,7 @@ class MKT_Preferences(bpy.types.AddonPreferences):
         col.separator()
         col.prop(self, "model")
         col.prop(self, "device")
+        col.prop(self, "ray_address")
         row = col.row(align=True)
         row.prop(self, "steps")
         row.prop(self, "seed")
@@ -85,7 +94,7 @@ class MKT_Preferences(bpy.types.AddonPreferences):
 
 class MKT_OT_setup_backend(bpy.types.Operator):
     """Make the backend's Python: a virtual environment in this extension's user directory with torch,
-    diffusers and the rest of requirements-backend.txt (downloads several GB)"""
+    diffusers and the rest of requirements-backend.txt, and Ray when a cluster is set (downloads several GB)"""
     bl_idname = "mkt.setup_backend"
     bl_label = "Set Up Backend"
 
@@ -106,10 +115,11 @@ class MKT_OT_setup_backend(bpy.types.Operator):
 
     def execute(self, context):
         venv = setup_venv()
+        cluster = ["-r", str(CLUSTER_REQUIREMENTS)] if MKT_Preferences.get_instance(context).ray_address.strip() else []
         # Blender's own Python makes the environment; pip inside it installs the pinned requirements.
         commands = [[sys.executable, "-I", "-m", "venv", str(venv)],
                     [str(venv_python(venv)), "-I", "-m", "pip", "install", "--disable-pip-version-check",
-                     "--no-input", "-r", str(REQUIREMENTS)]]
+                     "--no-input", "-r", str(REQUIREMENTS), *cluster]]
         tasks.start_setup(commands, user_dir() / "setup.log", on_done=lambda: self._use(venv))
         self.report({'INFO'}, f"Setting up the backend in {venv} (see the extension's Preferences)")
         return {'FINISHED'}

@@ -109,7 +109,7 @@ class MKT_OT_animate_from_prompt(_JobOperator, bpy.types.Operator):
             job = prompt_io.job_for(obj, self.caption, settings)
             folder = prompt_io.new_job_dir(user_dir() / "jobs", obj.name)
             protocol.write_job(folder, job)
-            return tasks.PromptJob(obj, folder, python, self.steps)
+            return tasks.PromptJob(obj, folder, python, self.steps, ray_address=prefs.ray_address.strip())
 
         return self.submit(context, obj, new_job)
 
@@ -123,8 +123,9 @@ class MKT_OT_resume_prompt(_JobOperator, bpy.types.Operator):
 
     def apply(self, context, obj):
         stopped = tasks.job_of(obj)
-        return self.submit(context, obj, lambda obj, python: tasks.PromptJob(obj, stopped.job_dir, python,
-                                                                             stopped.steps, resume=True))
+        ray_address = MKT_Preferences.get_instance(context).ray_address.strip()
+        return self.submit(context, obj, lambda obj, python: tasks.PromptJob(
+            obj, stopped.job_dir, python, stopped.steps, resume=True, ray_address=ray_address))
 
 
 class MKT_OT_cancel_prompt(ModalCurveOperator, bpy.types.Operator):

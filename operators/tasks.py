@@ -90,9 +90,10 @@ def _push_undo(message: str) -> None:
 class PromptJob:
     """One Animate from Prompt run of one object: its process, progress and outcome."""
 
-    def __init__(self, obj, job_dir: Path, python: Path, steps: int, resume: bool = False):
+    def __init__(self, obj, job_dir: Path, python: Path, steps: int, resume: bool = False, ray_address: str = ""):
         self.uid, self.name = obj.session_uid, obj.name
         self.job_dir, self.python, self.resume = Path(job_dir), python, resume
+        self.ray_address = ray_address  # a Ray cluster to run on (sds_backend.batch.remote); empty: here
         self.status, self.message = QUEUED, "Waiting for the running job to finish"
         self.step, self.steps, self.eta_s = 0, steps, None
         self.checkpoint_step = self.cancelled_step = self.error = None
@@ -121,7 +122,10 @@ class PromptJob:
     def start(self) -> None:
         """Raises BackendError when the interpreter cannot be started."""
         log = self.job_dir / LOG_FILE
-        command = backend_command(self.python, "resume" if self.resume else "run", self.job_dir)
+        run = ("resume" if self.resume else "run", self.job_dir)
+        # `remote` prints the runner's events and exits as it does: the rest of this class reads both alike
+        command = backend_command(self.python, "remote", "--ray", self.ray_address, *run) if self.ray_address \
+            else backend_command(self.python, *run)
         self.process = ChildProcess(command, log, conclude=lambda code: self._conclude(code, log))
         self.status, self.message = STARTING, "Starting the backend and loading the model"
 

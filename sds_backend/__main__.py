@@ -1,11 +1,13 @@
 """`python -m sds_backend run|resume|validate JOB_DIR`, plus `new` and `tiny-prior` helpers, and
-`batch new|run|cancel` for many jobs (sds_backend.batch)."""
+`batch new|run|cancel` for many jobs (sds_backend.batch), and `remote --ray ADDRESS run|resume JOB_DIR`
+for one job on a Ray cluster (sds_backend.batch.remote)."""
 from __future__ import annotations
 
 import argparse
 import sys
 
 from . import batch, protocol
+from .batch import remote
 
 
 def main(argv=None) -> int:
@@ -23,10 +25,13 @@ def main(argv=None) -> int:
     tiny = sub.add_parser("tiny-prior", help="write a tiny random text-to-video pipeline (for tests)")
     tiny.add_argument("folder")
     batch.add_parser(sub)
+    remote.add_parser(sub)
     args = parser.parse_args(argv)
 
     if args.command == "batch":
         return batch.main(args)
+    if args.command == "remote":
+        return remote.main(args)
 
     if args.command in ("run", "resume"):
         from .runner import run_job

@@ -75,9 +75,11 @@ def _last_error(lines: list[str]) -> str:
     return ""
 
 
-def run_batch_job(job_dir, cancel_file, cpus: int = 1, gpu: str | None = None) -> dict:
+def run_batch_job(job_dir, cancel_file, cpus: int = 1, gpu: str | None = None, relay_file=None) -> dict:
     """Run (or resume, when a checkpoint is there) one job to its end; an Outcome as a dict (what a
-    Ray task returns). Stops the runner with SIGTERM (it checkpoints) when `cancel_file` appears."""
+    Ray task returns). Stops the runner with SIGTERM (it checkpoints) when `cancel_file` appears.
+    Each line the runner prints is appended to `relay_file` as it comes, when one is given (a
+    shared file the caller tails: Ray hands back nothing before the task ends)."""
     job_dir, cancel_file = Path(job_dir), Path(cancel_file)
     start = time.perf_counter()
 
@@ -99,7 +101,7 @@ def run_batch_job(job_dir, cancel_file, cpus: int = 1, gpu: str | None = None) -
                                 env=runner_env(cpus, gpu), stdout=subprocess.PIPE, stderr=stderr, text=True,
                                 start_new_session=True)
         lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+        reader = threading.Thread(target=_read_lines, args=(proc.stdout, lines, relay_file), daemon=True)
         reader.start()
         stopped = False
         try:
@@ -125,6 +127,19 @@ def run_batch_job(job_dir, cancel_file, cpus: int = 1, gpu: str | None = None) -
         return outcome("cancelled", resumed_from=resumed_from)
     message = _last_error(lines) or (errors.strip().splitlines() or [f"exit {code}"])[-1]
     return outcome("failed", message, resumed_from)
+
+
+def _read_lines(stdout, lines: list[str], relay_file) -> None:
+    relay = protocol.open_for_append(Path(relay_file)) if relay_file else None
+    try:
+        for line in stdout:
+            lines.append(line)
+            if relay:
+                relay.write(line)
+                relay.flush()
+    finally:
+        if relay:
+            relay.close()
 
 
 def _resumed_from(lines: list[str]) -> int | None:

@@ -19,7 +19,8 @@ CONNECT_TIMEOUT_S = 3
 HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
 HTTP2_SETTINGS = 4
 RAY_MISSING = ("Ray is not installed in this Python; install the cluster extra with "
-               "`pip install -r requirements-cluster.txt`, or leave out --ray to use the local pool")
+               "`pip install -r requirements-cluster.txt` (in Blender: Set Up Backend with the Ray address set), "
+               "or run without a Ray address to use this machine")
 
 
 class PoolError(RuntimeError):

@@ -18,6 +18,7 @@ from PIL import Image
 
 from sds_backend import protocol
 from sds_backend.__main__ import main
+from sds_backend.batch.execute import run_batch_job
 from sds_backend.batch.sheet import CELL, LABEL
 from sds_backend.batch.spec import BATCH_FILE, read_batch
 from tests.sds_backend.test_faults import ENV, folder_bytes
@@ -251,6 +252,83 @@ def test_a_broken_job_fails_alone_with_its_message(cancelled_batch):
     protocol.read_result(job_dir, protocol.read_job(job_dir))
     assert "no_model" not in (out / "metrics_by_variant.csv").read_text()
     assert broken in (out / "metrics.md").read_text().split("# Failed")[1]
+
+
+# -- one job from Blender: `remote` -------------------------------------------------------------
+def remote(address, command, job_dir) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "sds_backend", "remote", "--ray", address, command, str(job_dir)],
+                            cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def relayed_until(proc: subprocess.Popen, done) -> list[dict]:
+    """The events `remote` prints, read as they come, until `done(event)` (then it is still running)."""
+    seen = []
+    for line in proc.stdout:
+        seen.append(protocol.parse_event(line))
+        if done(seen[-1]):
+            assert proc.poll() is None, "the event arrived only after the job ended"
+            return seen
+    raise AssertionError(f"remote ended (exit {proc.wait()}) without that event: {seen} {proc.stderr.read()}")
+
+
+def learned(job_dir: Path) -> dict:
+    result = json.loads((job_dir / protocol.RESULT_FILE).read_text())
+    return {k: result[k] for k in ("amplitudes", "phases", "base_outline", "frames")}
+
+
+@pytest.fixture(scope="module")
+def local_result(expanded, tmp_path_factory) -> tuple[Path, dict]:
+    """A job of the batch, not run, and its result run here as the local pool runs it (1 CPU)."""
+    source = job_named(expanded, "a letter kicking", "full")
+    local = tmp_path_factory.mktemp("local") / source.name
+    shutil.copytree(source, local)
+    assert run_batch_job(local, local / "no-cancel", cpus=1)["status"] == "done"
+    return source, learned(local)
+
+
+@pytest.fixture(scope="module")
+def remote_runs(ray_address, local_result, tmp_path_factory):
+    """The same job through `remote`: run, SIGTERM once past its checkpoint, then resume."""
+    source, _ = local_result
+    job_dir = shutil.copytree(source, tmp_path_factory.mktemp("remote") / source.name)
+    proc = remote(ray_address, "run", job_dir)
+    live = relayed_until(proc, lambda e: e["event"] == "step" and e["step"] >= 4)  # past its checkpoint at 3
+    runner = int((job_dir / protocol.LOCK_FILE).read_text())
+    proc.send_signal(signal.SIGTERM)
+    out = proc.stdout.read()  # from the same buffer as the lines read so far (communicate would skip it)
+    err, code = proc.stderr.read(), proc.wait()
+    stopped = (code, live + [protocol.parse_event(line) for line in out.splitlines()], err)
+    state = (is_free(job_dir), Path(f"/proc/{runner}").exists(), (job_dir / protocol.RESULT_FILE).exists())
+    code, out, err = finish(remote(ray_address, "resume", job_dir), timeout=300)
+    return job_dir, stopped, state, (code, [protocol.parse_event(line) for line in out.splitlines()], err)
+
+
+def test_remote_relays_the_runners_events_live_and_gives_the_local_result(remote_runs, local_result):
+    job_dir, (_, first, _), _, (code, second, err) = remote_runs
+    assert code == 0, err
+    assert first[0]["event"] == "started" and not first[0]["resumed"]
+    assert second[0]["event"] == "started" and second[0]["resumed"] and second[0]["step"] >= 3
+    assert second[-1]["event"] == "done"
+    assert first + second == events(job_dir)  # every event the runner printed, once, in order
+    assert learned(job_dir) == local_result[1]
+
+
+def test_sigterm_to_remote_stops_its_ray_task_and_leaves_the_job_resumable(remote_runs):
+    job_dir, (code, first, err), (free, runner_alive, has_result), _ = remote_runs
+    assert code == 3, err
+    assert first[-1]["event"] == "cancelled" and first[-1]["step"] >= 4
+    assert free and not runner_alive and not has_result  # no runner left on the cluster, nothing half-done
+
+
+def test_remote_to_an_unreachable_address_fails_at_once_with_an_error_event(one_job, capsys):
+    (job,) = read_batch(one_job)
+    import socket
+    with socket.socket() as unused:
+        unused.bind(("127.0.0.1", 0))
+        port = unused.getsockname()[1]
+    assert main(["remote", "--ray", f"127.0.0.1:{port}", "run", str(one_job / job.folder)]) == 2
+    event = protocol.parse_event(capsys.readouterr().out)
+    assert event["event"] == "error" and f"no Ray cluster answers at 127.0.0.1:{port}" in event["message"]
 
 
 # -- bad input ----------------------------------------------------------------------------------

@@ -1,0 +1,102 @@
+"""Animate from Prompt sent to a Ray cluster (#14): with the preference set to a local cluster's
+address, the job runs as a Ray task (`python -m sds_backend remote`) and its result is applied
+exactly as a run on this machine applies it (the tiny prior on the CPU, one thread each)."""
+import contextlib
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from sds_backend import protocol
+from sds_backend.batch.remote import RELAY_FILE
+from tests.blender.test_prompt import (CAPTION, STEPS, assert_plays_the_backends_frames, modal_letter,  # noqa: F401
+                                       prefs, scene_state, tasks)
+
+RAY = Path(sys.executable).with_name("ray")  # requirements-cluster.txt's CLI, in the backend's Python
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def answers(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), 1).close()
+    except OSError:
+        return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def ray_head():
+    """A head node of 2 CPUs on free ports, owned by this module: started in a session of its own
+    (`--block` keeps `ray start` in front of its daemons), stopped with that session."""
+    port = free_port()
+    temp = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths must fit in 107 bytes
+    log = open(Path(temp) / "ray-start.log", "w")  # a file: a pipe nobody reads would fill and block it
+    head = subprocess.Popen(
+        [str(RAY), "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false", "--block",
+         f"--dashboard-agent-listen-port={free_port()}",
+         f"--temp-dir={temp}", "--disable-usage-stats"],
+        stdout=subprocess.DEVNULL, stderr=log, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not answers(port):
+            assert head.poll() is None, f"ray start failed: {log.name}: {Path(log.name).read_text()}"
+            assert time.monotonic() < deadline, "the Ray head did not come up"
+            time.sleep(0.2)
+        yield f"127.0.0.1:{port}"
+    finally:
+        head.terminate()  # `ray start --block` stops its daemons (in a second; SIGTERM to them all takes 40)
+        try:
+            head.wait(timeout=60)
+        finally:
+            with contextlib.suppress(ProcessLookupError):  # whatever it left behind; usually nothing
+                os.killpg(head.pid, signal.SIGKILL)
+            head.wait()
+            log.close()
+            shutil.rmtree(temp, ignore_errors=True)
+
+
+def learned(job_dir) -> dict:
+    result = json.loads((Path(job_dir) / protocol.RESULT_FILE).read_text())
+    return {k: result[k] for k in ("amplitudes", "phases", "base_outline", "frames", "steps_done")}
+
+
+def test_animate_from_prompt_on_a_ray_cluster_applies_what_a_local_run_does(bpy, prefs, tasks, ray_head,
+                                                                            monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # as a Ray task's runner: the same sums, bit for bit
+    here = modal_letter(bpy)
+    assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, seed=3) == {'FINISHED'}
+    local = tasks.job_of(here)
+    assert local.status == tasks.DONE and "remote" not in local.process.argv  # no address: as before
+
+    prefs.ray_address = ray_head
+    try:
+        there = modal_letter(bpy)
+        assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, seed=3) == {'FINISHED'}
+    finally:
+        prefs.ray_address = ""
+    job = tasks.job_of(there)
+    assert job.status == tasks.DONE, job.message
+    assert job.process.argv[-5:] == ["remote", "--ray", ray_head, "run", str(job.job_dir)]
+    assert job.step == STEPS and job.checkpoint_step is not None  # the runner's events reached Blender
+    relayed = (job.job_dir / RELAY_FILE).read_text().splitlines()
+    assert relayed == (job.job_dir / protocol.EVENTS_FILE).read_text().splitlines()
+
+    assert learned(job.job_dir) == learned(local.job_dir)
+    assert_plays_the_backends_frames(bpy, there, job.job_dir)
+    mine, theirs = scene_state(there), scene_state(here)
+    record, their_record = mine.pop("record"), theirs.pop("record")
+    assert record[:1] + record[2:] == their_record[:1] + their_record[2:]  # all but the job folder
+    assert mine == theirs
