@@ -60,6 +60,8 @@ class Joints:
         after = np.linalg.norm(out[rigid])
         if after > 1e-12 * max(before, 1e-300):
             out[rigid] *= min(before / after, MAX_RESTORE)
+        # what the projection took away entirely is zero, not round-off (a still driver, no term)
+        out[rigid] = np.where(np.abs(out[rigid]) < 1e-12 * max(before, 1e-300), 0.0, out[rigid])
         return out
 
 

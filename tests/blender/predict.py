@@ -8,6 +8,13 @@ from modal_core.drive import Drive, phase_groups
 from modal_core.outline import Outline
 from modal_core.stored import StoredBasis
 
+def slider_tolerance(bpy) -> float:
+    """How near a driven slider comes to modal_core's value. Blender 5.0 writes a driven value in
+    (0, 1e-4] as 0 (a negative one, or a larger one, exactly): a slider that small moves no point
+    by a thousandth of a pixel, and the joints' hinges leave such small terms in presets."""
+    return 1e-4 if bpy.app.version >= (5, 0, 0) else 1e-6
+
+
 FONTS = {"builtin": None, "liberation_serif": "modal_core/fonts/liberation_serif/LiberationSerif-Regular.ttf"}
 
 

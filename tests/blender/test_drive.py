@@ -6,7 +6,7 @@ from modal_core.presets import PRESETS, preset_drive
 from modal_core.timeline import slider_values as predicted_sliders
 from tests.blender import harness
 from tests.blender.predict import (FONTS, control_points, displacements, drive_from_settings, evaluated_points,
-                                   key_units, reference_basis)
+                                   key_units, reference_basis, slider_tolerance)
 
 FRAMES = (1, 7, 13, 30, 48, 49, 100)
 
@@ -46,10 +46,9 @@ def test_driven_curve_equals_modal_core(bpy, font):
     moves = displacements(basis, obj.data)
     for frame in FRAMES:
         bpy.context.scene.frame_set(frame)
-        sliders = expected_sliders(obj, frame)
-        np.testing.assert_allclose(slider_values(obj), sliders, atol=1e-6)
+        np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, frame), atol=slider_tolerance(bpy))
         points = evaluated_points(obj, bpy.context.evaluated_depsgraph_get())
-        np.testing.assert_allclose(points, rest + moves @ (key_units(obj) * sliders), atol=2e-5)
+        np.testing.assert_allclose(points, rest + moves @ (key_units(obj) * slider_values(obj)), atol=2e-5)
     bpy.context.scene.frame_set(1)
     start = slider_values(obj)
     bpy.context.scene.frame_set(49)
@@ -68,7 +67,7 @@ def test_every_preset_fills_the_drive_and_plays(bpy):
         expected = preset_drive(preset, basis.modes, a_max=letter.a_max, joints=basis.joints())
         np.testing.assert_allclose(amplitudes, expected.amplitudes, rtol=1e-5, atol=1e-5)
         bpy.context.scene.frame_set(5)
-        np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 5), atol=1e-6)
+        np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 5), atol=slider_tolerance(bpy))
         assert np.abs(slider_values(obj)).max() > 1e-3
 
 
@@ -82,7 +81,7 @@ def test_editing_the_drive_rewrites_the_drivers(bpy):
     letter.parts[1].phase = 0.8
     letter.loop_frames = 24
     bpy.context.scene.frame_set(10)
-    np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 10), atol=1e-6)
+    np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 10), atol=slider_tolerance(bpy))
     assert abs(slider_values(obj)[4]) > 0.01
 
 
