@@ -69,7 +69,7 @@ test: $(VENV)/.installed $(VENV)/.cluster $(NUMPY2_VENV)/.installed players
 	$(NUMPY2_VENV)/bin/python -m pytest -q $(NUMPY2_TESTS)
 	$(if $(filter 4.5,$(BLENDER)),$(MAKE) --no-print-directory test-blender BLENDER=5.0)
 
-# Ray (the batch tests' local cluster, tests/sds_backend/test_batch.py): the suite's venv only.
+# Ray (the batch tests' local cluster, and Blender's Animate from Prompt on one): in each Blender's venv.
 $(VENV)/.cluster: requirements-cluster.txt $(VENV)/.installed
 	$(PY) -m pip install --quiet -r requirements-cluster.txt
 	touch $@
@@ -82,7 +82,7 @@ $(NUMPY2_VENV)/.installed: requirements-core.txt requirements-test.txt
 	touch $@
 
 # The Blender integration tests alone, on BLENDER (`make test-blender BLENDER=5.0`).
-test-blender: $(VENV)/.installed players
+test-blender: $(VENV)/.installed $(VENV)/.cluster players
 	$(PY) -m pytest tests/blender -q
 
 # The players the export tests hold our files to: Debian's Chromium (installed here when missing and
