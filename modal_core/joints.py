@@ -17,11 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
-
 from .fem import lumped_vertex_area
 from .outline import GLYPH_HEIGHT
+from .parts import mesh_pieces
 
 JOINT_CORE = 0.25  # a joint is where w_p·w_q is above this share of its peak
 MIN_JOINT_VERTICES = 3
@@ -71,19 +69,14 @@ def _joint_points(vertices, triangles, weights) -> tuple[list[tuple[int, int]], 
     edges = np.vstack([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     # parts that touch: an edge between vertices of each (the blend's tails reach every part)
     label = weights.argmax(axis=0)[edges]
-    touching = {(min(a, b), max(a, b)) for a, b in set(map(tuple, label[label[:, 0] != label[:, 1]]))}
+    touching = set(map(tuple, np.sort(label[label[:, 0] != label[:, 1]], axis=1).tolist()))
     pairs, points = [], []
     for p, q in sorted(touching):
         both = weights[p] * weights[q]
         inside = both > JOINT_CORE * both.max()
-        index = np.flatnonzero(inside)
-        local = np.full(len(vertices), -1)
-        local[index] = np.arange(len(index))
-        e = edges[inside[edges[:, 0]] & inside[edges[:, 1]]]
-        graph = sp.coo_matrix((np.ones(len(e)), (local[e[:, 0]], local[e[:, 1]])), shape=(len(index),) * 2)
-        n, component = connected_components(graph, directed=False)
-        for c in range(n):
-            band = index[component == c]
+        piece = mesh_pieces(triangles, len(vertices), inside)
+        for c in np.unique(piece[inside]):
+            band = np.flatnonzero(inside & (piece == c))
             if len(band) >= MIN_JOINT_VERTICES:
                 mass = both[band] * area[band]
                 pairs.append((p, q))

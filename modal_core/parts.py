@@ -77,12 +77,13 @@ class Partition:
         return self.axis_labels[_nearest_in_piece(self.axis, self.axis_pieces, points, pieces)]
 
 
-def mesh_pieces(mesh: Mesh) -> np.ndarray:
-    """The connected piece (mesh component) of every vertex."""
-    t = mesh.triangles
-    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
-    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
-    adjacency = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(mesh.n_vertices,) * 2)
+def mesh_pieces(triangles: np.ndarray, n_vertices: int, inside: np.ndarray | None = None) -> np.ndarray:
+    """The connected piece (mesh component) of every vertex; with `inside` (N,) bool, over the edges
+    between vertices inside only (a vertex outside is a piece of its own)."""
+    edges = np.vstack([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    if inside is not None:
+        edges = edges[inside[edges[:, 0]] & inside[edges[:, 1]]]
+    adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n_vertices,) * 2)
     return connected_components(adjacency, directed=False)[1]
 
 
@@ -224,7 +225,7 @@ def blend_weights(mesh: Mesh, labels: np.ndarray, bands: list[float], glyph_heig
 
 
 def partition(region, mesh: Mesh, letter: str | None) -> Partition:
-    vertex_pieces, vertex_tree = mesh_pieces(mesh), cKDTree(mesh.vertices)
+    vertex_pieces, vertex_tree = mesh_pieces(mesh.triangles, mesh.n_vertices), cKDTree(mesh.vertices)
     axis, axis_pieces = _axis_in_every_piece(region, mesh, vertex_tree, vertex_pieces, medial_axis(region))
     nearest_axis_node = _nearest_in_piece(axis, axis_pieces, mesh.vertices, vertex_pieces)
     n_pieces = len(np.unique(vertex_pieces))

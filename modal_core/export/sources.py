@@ -14,7 +14,7 @@ import numpy as np
 
 from ..curve_modes import ModalCurve
 from ..drive import Drive
-from ..metrics.clip import ClipError, clip_from_dict
+from ..metrics.clip import ClipError, clip_from_dict, cubic_segments
 from ..outline import Outline
 from .frames import ExportError, GlyphFrames
 
@@ -42,16 +42,6 @@ def _read(path: Path, what: str):
                           f"{path.name} as it wrote it") from None
 
 
-def _segments(points: np.ndarray, contour_ids: np.ndarray) -> list[np.ndarray]:
-    """Protocol control points (T, N, 2), three per segment, as per contour (T, n, 4, 2)."""
-    out = []
-    for k in np.unique(contour_ids):
-        c = points[:, contour_ids == k]
-        on = c[:, 0::3]
-        out.append(np.stack([on, c[:, 1::3], c[:, 2::3], np.roll(on, -1, axis=1)], axis=2))
-    return out
-
-
 def result_frames(result_path, fill=(0.0, 0.0, 0.0)) -> GlyphFrames:
     """The frames of a backend result (canvas px, y down), checked against its job's basis."""
     result_path = Path(result_path)
@@ -69,7 +59,7 @@ def result_frames(result_path, fill=(0.0, 0.0, 0.0)) -> GlyphFrames:
         raise ExportError(f"{result_path.name!r} is not a backend result (no 'protocol' field); export a "
                           "result.json that sds_backend wrote")
     _check_against_job(result, job, clip.points, clip.contour_ids, result_path.name)
-    contours = _segments(clip.points, clip.contour_ids)
+    contours = cubic_segments(clip.points, clip.contour_ids)
     letter = result.get("letter") if isinstance(result.get("letter"), str) else "glyph"
     return GlyphFrames(letter, contours, tuple(fill), job["outline"].get("fill_rule", "nonzero"))
 

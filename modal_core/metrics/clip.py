@@ -151,11 +151,9 @@ class Clip:
     def frame_contours(self, t: int) -> list[np.ndarray]:
         """Frame t's ink boundary as closed polylines, y down (as an image is drawn)."""
         points = self.points[t] * (1.0, -1.0) if self.y_up else self.points[t]
-        contours = np.split(points, np.flatnonzero(np.diff(self.contour_ids)) + 1)
         if not self.cubic:
-            return contours
-        segments = [np.stack([c[0::3], c[1::3], c[2::3], np.roll(c[0::3], -1, axis=0)], axis=1) for c in contours]
-        return Outline(segments, self.fill_rule).flatten(FLATTEN_PIECES)
+            return np.split(points, np.flatnonzero(np.diff(self.contour_ids)) + 1)
+        return Outline(cubic_segments(points, self.contour_ids), self.fill_rule).flatten(FLATTEN_PIECES)
 
     # -- files -------------------------------------------------------------------------------
     def save(self, path) -> None:
@@ -168,6 +166,16 @@ class Clip:
                                         "contour_ids": self.contour_ids.tolist(), **meta}))
         else:
             raise ClipError(f"cannot write {path.name!r}: a clip is saved as .npz or .json")
+
+
+def cubic_segments(points: np.ndarray, contour_ids: np.ndarray) -> list[np.ndarray]:
+    """The protocol's control points (…, N, 2), three per segment (on-curve, out, in handle), as
+    cubics per contour (…, n, 4, 2), for one frame or a stack of them."""
+    out = []
+    for c in np.split(points, np.flatnonzero(np.diff(contour_ids)) + 1, axis=-2):
+        on = c[..., 0::3, :]
+        out.append(np.stack([on, c[..., 1::3, :], c[..., 2::3, :], np.roll(on, -1, axis=-2)], axis=-2))
+    return out
 
 
 def contour_edges(contour_ids: np.ndarray) -> np.ndarray:
