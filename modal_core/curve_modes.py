@@ -14,13 +14,13 @@ disagree with the ends' motion and make every cubic bulge: creases at segment sc
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .basis import BasisOptions, ModalBasis, compute_basis
 from .interpolate import FLAT, spread_pinv, windowed_moments
-from .outline import Outline
+from .outline import CanvasTransform, Outline
 from .subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .timeline import key_units
 
@@ -133,6 +133,14 @@ class ModalCurve:
         alpha = np.asarray(alpha, float)
         return [tuple(rest + d @ alpha for rest, d in zip(points, moved))
                 for points, moved in zip(self.outline.to_bezier_points(), self.displacements)]
+
+    def translated(self, offset) -> "ModalCurve":
+        """The same modes on the outline moved by `offset` (source units): a glyph repeated elsewhere."""
+        dx, dy = offset
+        t = self.basis.transform
+        moved = Outline([c + (dx, dy) for c in self.outline.contours], self.outline.fill_rule, dict(self.outline.source))
+        basis = replace(self.basis, transform=CanvasTransform(t.scale, t.tx - t.scale * dx, t.ty + t.scale * dy))
+        return ModalCurve(basis, moved, self.displacements, self.key_units)
 
     def drawn(self, alphas) -> list[np.ndarray]:
         """Per contour (T, n_samples, 2) in canvas px: the curve that the control points (as the shape

@@ -11,3 +11,7 @@ class FontError(ModalCoreError):
 
 class OutlineError(ModalCoreError):
     """The outline cannot be meshed: no area, open, non-finite, absurd scale, self-touching."""
+
+
+class TitleError(ModalCoreError):
+    """The text cannot become a title: too many glyphs, or a glyph that cannot be read."""

@@ -34,6 +34,12 @@ def set_drive(letter, amplitudes, phases: dict) -> None:
     letter.whole_phase = phases.get("whole", 0.0)
 
 
+def drive_start(letter) -> float:
+    """The frame the letter's drive counts its loop from: its Start, late by its offset (a title's
+    stagger) as a fraction of the loop."""
+    return letter.start_frame + letter.offset * letter.loop_frames
+
+
 def key_units(letter) -> np.ndarray:
     """Px of α per slider unit of every mode, as Compute Modes stored them."""
     return np.asarray(letter["basis"]["key_units"], float)
@@ -89,7 +95,7 @@ def write_drivers(obj) -> None:
     """One driver per mode's shape key: its slider value as a simple expression of `frame`."""
     letter = obj.modal_letter
     _, blocks = _key_blocks(obj)
-    expressions = slider_expressions(drive_of(letter), letter.start_frame, letter.loop_frames, key_units(letter))
+    expressions = slider_expressions(drive_of(letter), drive_start(letter), letter.loop_frames, key_units(letter))
     for kb, expression in zip(blocks, expressions):
         driver = kb.driver_add("value").driver
         driver.type = 'SCRIPTED'
@@ -150,7 +156,7 @@ def bake(obj) -> None:
     """Replace the drivers by keyframes on every frame of one loop, repeated by a Cycles modifier."""
     letter = obj.modal_letter
     frames = loop_frames_closed(letter.start_frame, letter.loop_frames)
-    values = slider_values(drive_of(letter), frames, letter.start_frame, letter.loop_frames, key_units(letter))
+    values = slider_values(drive_of(letter), frames, drive_start(letter), letter.loop_frames, key_units(letter))
     stop(obj)
     key, paths = _value_paths(obj)
     anim = key.animation_data or key.animation_data_create()

@@ -19,7 +19,8 @@ from ..modal_core.export.frames import DEFAULT_SIZE, DEFAULT_TOLERANCE, srgb_fro
 from ..modal_core.outline import Outline
 from . import animation
 from .letter import _spline_arrays
-from .modes import is_modal_curve
+from .letter import is_modal_curve
+from .title import glyphs_of
 
 NOTHING_SELECTED = "Select one or more modal letters (curves made by Compute Modes) to export"
 BLENDER_FILL_RULE = "evenodd"  # what Blender's own 2D fill does with nested contours
@@ -27,10 +28,14 @@ NO_MATERIAL_INK = (0.0, 0.0, 0.0)
 
 
 def selected_letters(context) -> list:
-    """The selected modal curves, the active one first (its plane is the picture's)."""
+    """The selected modal curves and the glyphs of selected titles, the active one (or the active
+    title's first glyph) first: its plane is the picture's."""
     letters = [obj for obj in context.selected_objects if is_modal_curve(obj)]
+    for title in (obj for obj in context.selected_objects if obj.modal_title.is_title):
+        letters += [glyph for glyph in glyphs_of(title) if glyph not in letters]
     active = context.active_object
-    return sorted(letters, key=lambda obj: obj != active)
+    first = glyphs_of(active)[:1] if active is not None and active.modal_title.is_title else [active]
+    return sorted(letters, key=lambda obj: obj not in first)
 
 
 def fill_colour(obj) -> tuple:

@@ -6,7 +6,6 @@ text's curve settings (fill, extrude, bevel, offset, resolution…), materials a
 outline is the one Blender itself draws (`to_curve`), so every font works, the built-in one too.
 """
 import os
-import unicodedata
 import warnings
 from contextlib import contextmanager
 
@@ -19,6 +18,8 @@ from ..modal_core.curve_modes import ModalCurve
 from ..modal_core.outline import Outline, fill_rule_like
 from ..modal_core.stored import StoredBasis
 from ..modal_core.timeline import slider_ranges
+from ..modal_core.title import GlyphCluster, glyph_clusters, splines_by_cluster
+from ..modal_core.errors import TitleError
 
 # A Unicode noncharacter: no font maps it, so Blender draws what the font draws for a missing glyph.
 NONCHARACTER = "\uffff"
@@ -30,20 +31,6 @@ OUTDATED = ("'{name}' was computed by an older version of this extension (its sl
 
 class LetterError(Exception):
     """The text cannot become a modal letter; the message says why and what to do."""
-
-
-def the_letter(body: str) -> str:
-    """The one character a text object holds (surrounding white space is fine)."""
-    if body == "":
-        raise LetterError("The text is empty: type one letter into the text object (Tab, type, Tab)")
-    # one letter typed as a base and a combining mark (e + U+0301) is the one letter é
-    letter = unicodedata.normalize("NFC", body.strip())
-    if letter == "":
-        raise LetterError("The text holds only spaces: type one letter into it")
-    if len(letter) > 1:
-        raise LetterError(f"The text holds {len(letter)} characters ({letter!r}); one letter per object "
-                          "for now: make one text object per letter")
-    return letter
 
 
 def _spline_arrays(curve):
@@ -60,44 +47,92 @@ def _spline_arrays(curve):
 
 
 def _splines_of(obj, depsgraph):
-    """(co, handle_left, handle_right) as (n, 2) arrays per spline of what Blender draws for `obj`."""
+    """(co, handle_left, handle_right) as (n, 2) arrays per spline of what Blender draws for `obj`,
+    and each spline's material index."""
     evaluated = obj.evaluated_get(depsgraph)  # the object itself when it is in no scene (the probe)
-    splines = [tuple(a[:, :2] for a in arrays) for arrays in _spline_arrays(evaluated.to_curve(depsgraph))]
+    curve = evaluated.to_curve(depsgraph)
+    splines = [tuple(a[:, :2] for a in arrays) for arrays in _spline_arrays(curve)]
+    materials = [spline.material_index for spline in curve.splines]
     evaluated.to_curve_clear()
-    return splines
+    return splines, materials
 
 
-def text_outline(text, letter: str, depsgraph) -> Outline:
-    """The letter's outline in the text object's local space, checked for ink and for its glyph."""
+def _font_problem(text) -> str | None:
     font = text.data.font
     if font is not None and font.filepath != "<builtin>" and font.packed_file is None \
             and not os.path.isfile(bpy.path.abspath(font.filepath, library=font.library)):
-        raise LetterError(f"The font file of {font.name!r} is missing ({font.filepath}); Blender draws a "
-                          "placeholder instead. Find it again (Font properties > the folder icon) or pack it")
-    splines = _splines_of(text, depsgraph)
-    if not splines:
-        raise LetterError(f"{letter!r} draws no ink in this font: pick a letter with a visible shape")
-    if _draws_missing_glyph(text, splines, depsgraph):
-        raise LetterError(f"The font {text.data.font.name!r} has no glyph for {letter!r} (U+{ord(letter):04X}); "
-                          "Blender shows its placeholder instead. Choose another font or letter")
-    outline = Outline.from_bezier_points(
-        splines, fill_rule="evenodd",  # what Blender's own 2D fill does with nested contours
-        source={"font": text.data.font.filepath, "char": letter})
-    # where contours overlap (the built-in font's Q, Ж, €, Σ…) read them as Blender's fill drew them,
-    # or as the font means them where that drawing pinches the ink to nothing
-    fill_rule, redrawn = fill_rule_like(outline, _drawn_ink(text, depsgraph))
-    if redrawn:
-        warnings.warn(f"Blender draws {letter!r} in this font with holes or gaps where its contours overlap; "
-                      "the modes treat the overlaps as ink, as the font means them", stacklevel=2)
-    return Outline(outline.contours, fill_rule, outline.source)
+        return (f"The font file of {font.name!r} is missing ({font.filepath}); Blender draws a placeholder "
+                "instead. Find it again (Font properties > the folder icon) or pack it")
+    if text.data.follow_curve is not None:
+        return (f"'{text.name}' follows the curve '{text.data.follow_curve.name}' (Text on Curve), which bends its "
+                "glyphs along the path; the modes are solved on upright glyphs. Clear Font > Transform > Text on "
+                "Curve, then press Compute Modes")
+    return None
+
+
+def text_glyphs(text, depsgraph) -> list[tuple[GlyphCluster, Outline]]:
+    """Each glyph of the text and its outline, where Blender lays it out (text boxes, alignment,
+    kerning and spacing kept), in the text object's local space; checked for ink and for glyphs
+    the font lacks. One glyph is a single letter, more a title."""
+    problem = _font_problem(text)
+    if problem:
+        raise LetterError(problem)
+    body = text.data.body
+    if body.strip() == "":
+        raise LetterError("The text is empty: type a letter or a word into the text object (Tab, type, Tab)"
+                          if body == "" else "The text holds only spaces: type a letter or a word into it")
+    try:
+        clusters = glyph_clusters(body)
+    except TitleError as exc:
+        raise LetterError(str(exc)) from None
+    # which character drew each spline and each face: the probe gives character i material i
+    with _probe(text, per_character=True) as probe:
+        splines, characters = _splines_of(probe, depsgraph)
+    with _probe(text, per_character=True, extrude=0.0, bevel_depth=0.0, offset=0.0, fill_mode='BOTH') as probe:
+        ink = _drawn_ink(probe)
+    with _probe(text, body=NONCHARACTER) as probe:
+        placeholder = _splines_of(probe, depsgraph)[0]
+    single = len(clusters) == 1
+    glyphs = []
+    for cluster, owned in zip(clusters, splines_by_cluster(clusters, characters)):
+        where = repr(cluster.letter) if single else cluster.where()
+        if not owned:
+            if single:
+                raise LetterError(f"{where} draws no ink in this font: pick a letter with a visible shape")
+            continue  # a zero-width or invisible character: nothing to move
+        own = [splines[s] for s in owned]
+        if _is_placeholder(own, placeholder):
+            raise LetterError(f"The font {text.data.font.name!r} has no glyph for {where} "
+                              f"(U+{ord(cluster.letter[0]):04X}); Blender shows its placeholder instead. "
+                              "Choose another font or replace that character")
+        outline = Outline.from_bezier_points(
+            own, fill_rule="evenodd",  # what Blender's own 2D fill does with nested contours
+            source={"font": text.data.font.filepath, "char": cluster.letter})
+        # where contours overlap (the built-in font's Q, Ж, €, Σ…) read them as Blender's fill drew them,
+        # or as the font means them where that drawing pinches the ink to nothing
+        fill_rule, redrawn = fill_rule_like(outline, shapely.union_all([ink[i] for i in cluster.indices if i in ink]))
+        if redrawn:
+            warnings.warn(f"Blender draws {where} in this font with holes or gaps where its contours overlap; "
+                          "the modes treat the overlaps as ink, as the font means them", stacklevel=2)
+        glyphs.append((cluster, Outline(outline.contours, fill_rule, outline.source)))
+    if not glyphs:
+        raise LetterError("No character of the text draws ink in this font: type letters with a visible shape")
+    return glyphs
 
 
 @contextmanager
-def _probe(text, **settings):
-    """A throw-away object, in no scene, of a copy of the text's data with `settings` changed."""
+def _probe(text, per_character: bool = False, **settings):
+    """A throw-away object, in no scene, of a copy of the text's data with `settings` changed;
+    `per_character`: character i drawn with material i, so each spline and face says whose it is."""
     data = text.data.copy()
     for name, value in settings.items():
         setattr(data, name, value)
+    if per_character:
+        data.materials.clear()
+        for _ in range(len(data.body_format)):
+            data.materials.append(None)
+        for i, character in enumerate(data.body_format):
+            character.material_index = i
     probe = bpy.data.objects.new("modal probe", data)
     try:
         yield probe
@@ -106,24 +141,25 @@ def _probe(text, **settings):
         bpy.data.curves.remove(data)
 
 
-def _drawn_ink(text, depsgraph):
-    """The region Blender's own fill covers for the text (flat: no extrude, bevel or offset)."""
-    with _probe(text, extrude=0.0, bevel_depth=0.0, offset=0.0, fill_mode='BOTH') as probe:
-        mesh = probe.to_mesh()
-        corners = np.empty(3 * len(mesh.vertices))
-        mesh.vertices.foreach_get("co", corners)
-        corners = corners.reshape(-1, 3)[:, :2]
-        faces = [corners[list(p.vertices)] for p in mesh.polygons]
-        probe.to_mesh_clear()
-    return shapely.union_all([shapely.Polygon(f) for f in faces if len(f) >= 3])
+def _drawn_ink(probe) -> dict:
+    """The region Blender's own fill covers for each character (by material index) of a flat probe."""
+    mesh = probe.to_mesh()
+    corners = np.empty(3 * len(mesh.vertices))
+    mesh.vertices.foreach_get("co", corners)
+    corners = corners.reshape(-1, 3)[:, :2]
+    faces: dict[int, list] = {}
+    for polygon in mesh.polygons:
+        if len(polygon.vertices) >= 3:
+            faces.setdefault(polygon.material_index, []).append(shapely.Polygon(corners[list(polygon.vertices)]))
+    probe.to_mesh_clear()
+    return {character: shapely.union_all(polygons) for character, polygons in faces.items()}
 
 
-def _draws_missing_glyph(text, splines, depsgraph) -> bool:
-    """Blender draws a placeholder for a glyph the font lacks (a box, or a box with the code in
-    it); the same placeholder's frame appears for a noncharacter, which no font has."""
-    with _probe(text, body=NONCHARACTER) as probe:
-        placeholder = _splines_of(probe, depsgraph)
-    return any(a[0].shape == b[0].shape and np.allclose(a[0], b[0], atol=1e-6) for a in splines for b in placeholder)
+def _is_placeholder(splines, placeholder) -> bool:
+    """Blender draws a placeholder for a glyph the font lacks (a box, or a box with the code in it);
+    the same placeholder's frame, wherever it stands, appears for a noncharacter, which no font has."""
+    return any(a[0].shape == b[0].shape and np.allclose(a[0] - a[0][0], b[0] - b[0][0], atol=1e-6)
+               for a in splines for b in placeholder)
 
 
 def _curve_settings():
@@ -151,14 +187,39 @@ def _new_curve(text, name: str, outline: Outline, overrides: dict):
     return curve
 
 
-def _new_object(text, name: str, curve):
+def is_modal_curve(obj) -> bool:
+    return obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal
+
+
+def uneditable(obj):
+    """Why the object or its data cannot keep an edit (linked from a library, or an override)."""
+    if obj.override_library is not None:
+        return f"'{obj.name}' is a library override; make it local first (Object > Library Override)"
+    for block in (obj, obj.data):
+        if block is not None and block.library is not None:
+            return (f"'{block.name}' is linked from {block.library.filepath}; make it local first "
+                    "(Object > Relations > Make Local)")
+    return None
+
+
+def place_like(obj, like) -> None:
+    """Give `obj` the parent and transform of `like` (the text): it stands where the text stands."""
+    obj.parent, obj.parent_type, obj.parent_bone = like.parent, like.parent_type, like.parent_bone
+    obj.matrix_parent_inverse = like.matrix_parent_inverse.copy()
+    obj.rotation_mode = like.rotation_mode
+    obj.matrix_basis = like.matrix_basis.copy()
+
+
+def _new_object(text, name: str, curve, collections, title=None):
+    """The curve's object in `collections`: where the text stands, or in its title's space (the
+    title's empty stands where the text stands and its glyphs at identity under it)."""
     obj = bpy.data.objects.new(name, curve)
-    for collection in text.users_collection:
+    for collection in collections:
         collection.objects.link(obj)
-    obj.parent, obj.parent_type, obj.parent_bone = text.parent, text.parent_type, text.parent_bone
-    obj.matrix_parent_inverse = text.matrix_parent_inverse.copy()
-    obj.rotation_mode = text.rotation_mode
-    obj.matrix_basis = text.matrix_basis.copy()
+    if title is None:
+        place_like(obj, text)
+    else:
+        obj.parent = title
     for slot, text_slot in zip(obj.material_slots, text.material_slots):
         if text_slot.link == 'OBJECT':
             slot.link, slot.material = 'OBJECT', text_slot.material
@@ -215,39 +276,54 @@ def control_points(curve) -> np.ndarray:
     return np.concatenate([np.concatenate([arrays[i] for arrays in per_spline]) for i in range(3)])
 
 
-def modal_objects_of(text):
-    return [obj for obj in bpy.data.objects if obj.modal_letter.source == text]
+def made_from(text) -> list:
+    """What Compute Modes made from `text`: its modal curves (a letter, or a title's glyphs) and
+    title empties."""
+    return [obj for obj in bpy.data.objects
+            if obj.modal_letter.source == text or (obj.modal_title.is_title and obj.modal_title.source == text)]
 
 
 def remove_modal_object(obj) -> None:
     curve = obj.data
-    key = curve.shape_keys
+    key = curve.shape_keys if curve is not None else None
     action = key.animation_data.action if key and key.animation_data else None
     bpy.data.objects.remove(obj)
-    if curve.users == 0:
+    if curve is not None and curve.users == 0:
         bpy.data.curves.remove(curve)  # frees its shape keys and their drivers with it
     if action is not None and action.users == 0:
         bpy.data.actions.remove(action)
 
 
-def make_modal_letter(context, text, letter: str, curve: ModalCurve, overrides: dict):
-    """The curve object with the modes as shape keys, its drive settings and stored basis.
-
-    `overrides`: curve settings that differ from the text's. Replaces the object an earlier run
-    made from the same text (keeping its name).
-    """
-    earlier = modal_objects_of(text)
-    name = earlier[0].name if earlier else f"{text.name} Modes"
+def remove_made_from(text) -> str | None:
+    """Remove what an earlier Compute Modes made from `text` (a title's collection too, when nothing
+    else was put in it); the name to give the new one (the title's, else the letter's)."""
+    earlier = made_from(text)
+    titles = [obj for obj in earlier if obj.modal_title.is_title]
+    name = (titles or earlier)[0].name if earlier else None
+    collections = [t.modal_title.collection for t in titles if t.modal_title.collection is not None]
     for obj in earlier:
         remove_modal_object(obj)
+    for collection in collections:
+        if not collection.all_objects and not collection.children:
+            bpy.data.collections.remove(collection)
+    return name
+
+
+def make_modal_letter(context, text, letter: str, curve: ModalCurve, overrides: dict, name: str,
+                      collections, title=None):
+    """The curve object with the modes as shape keys, its drive settings and stored basis.
+
+    `overrides`: curve settings that differ from the text's; `title`: the empty of the title it is a
+    glyph of.
+    """
     basis = curve.basis
     data = _new_curve(text, name, curve.outline, overrides)
-    obj = _new_object(text, name, data)
+    obj = _new_object(text, name, data, collections, title)
     rest = control_points(data)
     _add_mode_keys(obj, letter, curve, rest)
 
     settings = obj.modal_letter
-    settings.source, settings.letter = text, letter
+    settings.source, settings.letter, settings.title = text, letter, title
     settings.start_frame = context.scene.frame_start
     for part in basis.partition.names:
         settings.parts.add().name = part

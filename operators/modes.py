@@ -4,20 +4,20 @@ import warnings
 
 import bpy
 
-from ..modal_core.curve_modes import modal_curve
 from ..modal_core.errors import ModalCoreError
 from ..modal_core.stored import StoredBasis
 from ..modal_core.subdivide import resolution_after
+from ..modal_core.title import glyph_curves
 from . import animation
-from .letter import OUTDATED, LetterError, letter_matches_basis, make_modal_letter, text_outline, the_letter
-
-
-def is_modal_curve(obj) -> bool:
-    return obj is not None and obj.type == 'CURVE' and obj.modal_letter.is_modal
+from .letter import (OUTDATED, LetterError, is_modal_curve, letter_matches_basis, make_modal_letter,
+                     remove_made_from, text_glyphs, uneditable)
+from .title import make_title
 
 
 def source_text(obj):
-    """The text object Compute Modes reads: the active text, or the one a modal curve came from."""
+    """The text object Compute Modes reads: the active text, or the one a modal curve or title came from."""
+    if obj.modal_title.is_title:
+        return obj.modal_title.source
     return obj.modal_letter.source if is_modal_curve(obj) else obj
 
 
@@ -45,7 +45,7 @@ class ModalCurveOperator:
         if obj is None:
             cls.poll_message_set(NOT_MODAL)
             return False
-        reason = _uneditable(obj)
+        reason = uneditable(obj)
         if reason:  # what an operator wrote there would be gone after save and reload
             cls.poll_message_set(reason)
             return False
@@ -67,21 +67,10 @@ class ModalCurveOperator:
         """Whether `obj` is linked, or no longer matches its stored basis (a shape key deleted, renamed
         or moved, its points edited, its record damaged), reported with what to do. Every execute
         asks first, before it writes anything."""
-        problem = _uneditable(obj) or letter_matches_basis(obj)
+        problem = uneditable(obj) or letter_matches_basis(obj)
         if problem:
             self.report({'ERROR'}, problem)
         return problem is not None
-
-
-def _uneditable(obj):
-    """Why the object or its data cannot keep an edit (linked from a library, or an override)."""
-    if obj.override_library is not None:
-        return f"'{obj.name}' is a library override; make it local first (Object > Library Override)"
-    for block in (obj, obj.data):
-        if block is not None and block.library is not None:
-            return (f"'{block.name}' is linked from {block.library.filepath}; make it local first "
-                    "(Object > Relations > Make Local)")
-    return None
 
 
 class MKT_OT_compute_modes(bpy.types.Operator):
@@ -94,7 +83,7 @@ class MKT_OT_compute_modes(bpy.types.Operator):
     def poll(cls, context):
         obj = context.active_object
         if obj is None:
-            cls.poll_message_set("No active object: select a text object holding one letter")
+            cls.poll_message_set("No active object: select a text object holding a letter or a title")
             return False
         text = source_text(obj)
         if text is None:
@@ -102,9 +91,9 @@ class MKT_OT_compute_modes(bpy.types.Operator):
             return False
         if text.type != 'FONT':
             cls.poll_message_set(f"'{obj.name}' is a {obj.type.lower()} object; Compute Modes works on a text "
-                                 "object holding one letter (Add > Text)")
+                                 "object holding a letter or a title (Add > Text)")
             return False
-        reason = _uneditable(text)
+        reason = uneditable(text)
         if reason:
             cls.poll_message_set(reason)
             return False
@@ -114,33 +103,43 @@ class MKT_OT_compute_modes(bpy.types.Operator):
         start = time.perf_counter()
         text = source_text(context.active_object)
         try:
-            letter = the_letter(text.data.body)
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                outline = text_outline(text, letter, context.evaluated_depsgraph_get())
-                curve = modal_curve(outline, letter)
+                glyphs = text_glyphs(text, context.evaluated_depsgraph_get())
+                curves = glyph_curves([outline for _, outline in glyphs], [cluster.letter for cluster, _ in glyphs])
             # Fewer samples per (shorter, subdivided) segment keep the drawing as fine as the text's
             # and a frame change cheap.
-            resolutions = {setting: resolution_after(outline, curve.outline, getattr(text.data, setting))
-                           for setting in ("resolution_u", "render_resolution_u") if getattr(text.data, setting)}
+            resolutions = [{setting: resolution_after(outline, curve.outline, getattr(text.data, setting))
+                            for setting in ("resolution_u", "render_resolution_u") if getattr(text.data, setting)}
+                           for (_, outline), curve in zip(glyphs, curves)]
         except (LetterError, ModalCoreError) as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         for warning in caught:
             self.report({'WARNING'}, str(warning.message))
 
-        obj = make_modal_letter(context, text, letter, curve, resolutions)
-        basis = curve.basis
-        # The letter now moves as the curve; the text stays as it was, out of sight, to recompute from.
+        name = remove_made_from(text) or f"{text.name} Modes"
+        if len(glyphs) == 1:
+            letter = glyphs[0][0].letter
+            active = make_modal_letter(context, text, letter, curves[0], resolutions[0], name,
+                                       text.users_collection)
+            made = [active]
+            basis = curves[0].basis
+            summary = (f"{letter}: {basis.n_modes} modes over {basis.partition.n_parts} parts "
+                       f"({', '.join(basis.partition.names)}) on '{active.name}'")
+        else:
+            active, made = make_title(context, text, glyphs, curves, resolutions, name)
+            summary = (f"'{active.name}': {len(made)} glyphs, {sum(c.basis.n_modes for c in curves)} modes "
+                       f"({''.join(cluster.letter for cluster, _ in glyphs)})")
+        # The letters now move as curves; the text stays as it was, out of sight, to recompute from.
         text.hide_set(True)
         text.hide_render = True
         for selected in context.selected_objects:
             selected.select_set(False)
-        obj.select_set(True)
-        context.view_layer.objects.active = obj
-        self.report({'INFO'}, f"{letter}: {basis.n_modes} modes over {basis.partition.n_parts} parts "
-                              f"({', '.join(basis.partition.names)}) on '{obj.name}' "
-                              f"in {time.perf_counter() - start:.2f} s")
+        for obj in (active, *made):
+            obj.select_set(True)
+        context.view_layer.objects.active = active
+        self.report({'INFO'}, f"{summary} in {time.perf_counter() - start:.2f} s")
         return {'FINISHED'}
 
 

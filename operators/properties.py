@@ -13,6 +13,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
 from ..modal_core.drive import A_MAX, HARMONICS
 from ..modal_core.presets import MAX_STRENGTH, PRESETS
 from ..modal_core.timeline import A_MAX_LIMIT
+from ..modal_core.title import STAGGER_DIRECTIONS
 from . import animation, tasks
 
 
@@ -26,6 +27,14 @@ def _redraw_viewports(self, context):
 
 def _text_objects(self, obj):
     return obj.type == 'FONT'
+
+
+def _empties(self, obj):
+    return obj.type == 'EMPTY'
+
+
+def _preset_items():
+    return [(key, key.title(), text) for key, text in PRESETS.items()]
 
 
 class MKT_ModeProperties(bpy.types.PropertyGroup):
@@ -74,11 +83,16 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
     a_max: FloatProperty(name="a max", default=A_MAX, min=0.5, max=A_MAX_LIMIT, update=_drive_changed,
                          description="Largest modal coordinate the drive reaches, in px on the 320 px canvas "
                                      "(the drive saturates smoothly towards it)")
-    preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()],
-                         description="A motion that needs no model")
+    preset: EnumProperty(name="Preset", items=_preset_items(), description="A motion that needs no model")
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
                             description="How far the preset moves: 1 as designed, 0 still, 2 twice as far")
+    offset: FloatProperty(name="Offset", default=0.0, soft_min=0.0, soft_max=1.0, update=_drive_changed,
+                          description="How late this letter plays the loop, as a fraction of it (a title's stagger "
+                                      "sets it)")
+    title: PointerProperty(type=bpy.types.Object, poll=_empties, name="Title",
+                           description="The title this letter is a glyph of (none for a single letter)")
+    glyph_position: IntProperty(name="Glyph", min=0, description="The glyph's place in its title, from 0")
     show_parts: BoolProperty(name="Show Parts", update=_redraw_viewports,
                              description="Colour the letter's parts in the viewport")
     prompt: PointerProperty(type=MKT_PromptProperties)
@@ -88,11 +102,42 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
         return len(self.modes) > 0
 
 
+class MKT_TitleProperties(bpy.types.PropertyGroup):
+    """On a title's empty: where its glyphs came from, and the one drive that travels through them."""
+    source: PointerProperty(type=bpy.types.Object, poll=_text_objects, name="Text",
+                            description="The text object the title was computed from")
+    collection: PointerProperty(type=bpy.types.Collection, name="Collection",
+                                description="The collection that holds the title's empty and glyphs")
+    preset: EnumProperty(name="Preset", items=_preset_items(), description="A motion that needs no model")
+    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
+                            description="How far the preset moves: 1 as designed, 0 still, 2 twice as far")
+    stagger: FloatProperty(name="Stagger", default=0.5, min=0.0, soft_max=1.0, max=4.0,
+                           description="How far the motion travels through the title: 0 all glyphs in step, "
+                                       "1 the wave covers one loop")
+    direction: EnumProperty(name="Direction", items=[(key, key.replace("_", " ").title(), text)
+                                                     for key, text in STAGGER_DIRECTIONS.items()],
+                            description="Which way the motion travels through the title")
+    stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
+    loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480,
+                             description="Length of one seamless loop, in frames (every glyph's)")
+    start_frame: IntProperty(name="Start", default=1, description="Frame at which the title's loop starts")
+    speed: IntProperty(name="Speed", default=1, min=1, soft_max=8,
+                       description="Cycles of the lowest harmonic per loop (whole numbers keep the loop seamless)")
+
+    glyph_count: IntProperty(name="Glyphs", min=0, description="How many glyphs Compute Modes made")
+
+    @property
+    def is_title(self):
+        return self.glyph_count > 0
+
+
 classes = (
     MKT_ModeProperties,
     MKT_PartProperties,
     MKT_PromptProperties,
     MKT_LetterProperties,
+    MKT_TitleProperties,
 )
 
 
@@ -100,9 +145,11 @@ def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.Object.modal_letter = PointerProperty(type=MKT_LetterProperties)
+    bpy.types.Object.modal_title = PointerProperty(type=MKT_TitleProperties)
 
 
 def unregister():
+    del bpy.types.Object.modal_title
     del bpy.types.Object.modal_letter
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

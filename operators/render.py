@@ -49,11 +49,12 @@ def _world():
     return world
 
 
-def frame_letter(scene, obj) -> None:
-    """Camera, light, material and world for `obj`; the scene's frame range becomes one loop."""
-    corners = [obj.matrix_world @ Vector(c) for c in obj.bound_box]
-    centre = sum(corners, Vector()) / 8
-    rotation = obj.matrix_world.to_quaternion()
+def frame_letters(scene, objects) -> None:
+    """Camera, light, material and world for the letters (one, or a title's glyphs, facing the way
+    the first faces); the scene's frame range becomes one loop."""
+    corners = [obj.matrix_world @ Vector(c) for obj in objects for c in obj.bound_box]
+    centre = sum(corners, Vector()) / len(corners)
+    rotation = objects[0].matrix_world.to_quaternion()
     # Extents along the letter's own x and y, whatever way it faces.
     axes = [rotation @ Vector(v) for v in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
     width, height, depth = (max(c.dot(a) for c in corners) - min(c.dot(a) for c in corners) for a in axes)
@@ -80,12 +81,13 @@ def frame_letter(scene, obj) -> None:
     light.location = camera.location
     _link(scene, light)
 
-    if not obj.data.materials:
-        obj.data.materials.append(_ink())
+    for obj in objects:
+        if not obj.data.materials:
+            obj.data.materials.append(_ink())
     scene.world = _world()
     # Graphic, not photographic: colours as chosen, paper stays paper (Filmic/AgX would grey it).
     scene.view_settings.view_transform = 'Standard'
-    letter = obj.modal_letter
+    letter = objects[0].modal_letter
     scene.frame_start, scene.frame_end = letter.start_frame, letter.start_frame + letter.loop_frames - 1
 
 
@@ -96,7 +98,7 @@ class MKT_OT_setup_render(ModalCurveOperator, bpy.types.Operator):
     bl_label = "Set Up Render"
 
     def apply(self, context, obj):
-        frame_letter(context.scene, obj)
+        frame_letters(context.scene, [obj])
         return {'FINISHED'}
 
 

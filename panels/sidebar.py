@@ -6,6 +6,7 @@ import bpy
 
 from ..operators import animation, tasks
 from ..operators.modes import modal_object
+from ..operators.title import glyphs_of, is_overridden, title_of
 
 # Blender's colour-tag icons nearest to modal_core.parts.PART_COLOURS, in the same order, so a
 # part's label matches its colour in the Show Parts overlay. Blender 4.4 renamed them from
@@ -60,17 +61,62 @@ class MKT_PT_letter(_Sidebar, bpy.types.Panel):
         layout.operator("mkt.compute_modes", icon='FORCE_HARMONIC')
         obj = modal_object(context)
         if obj is None:
-            layout.label(text="Select a text object holding one letter", icon='INFO')
+            if title_of(context.active_object) is None:
+                layout.label(text="Select a text object: a letter, a word or lines", icon='INFO')
             return
         letter = obj.modal_letter
         col = layout.column(align=True)
         col.label(text=f"{letter.letter}: {len(letter.modes)} modes, {len(letter.parts)} parts", icon='CURVE_DATA')
+        if letter.title:
+            col.label(text=f"glyph {letter.glyph_position + 1} of '{letter.title.name}'", icon='OUTLINER_COLLECTION')
         if letter.source:
             col.label(text=f"from '{letter.source.name}'", icon='FONT_DATA')
         missing = missing_keys(obj)
         if missing:
             wrapped_label(layout, f"{len(missing)} of its {len(letter.modes)} shape keys are gone (deleted or "
                                   "renamed): press Compute Modes again", icon='ERROR')
+
+
+class MKT_PT_title(_Sidebar, bpy.types.Panel):
+    """The title the active object is (its empty) or is a glyph of: one drive for all its glyphs."""
+    bl_label = "Title"
+
+    @classmethod
+    def poll(cls, context):
+        return title_of(context.active_object) is not None
+
+    def draw(self, context):
+        layout = self.layout
+        title = title_of(context.active_object)
+        settings = title.modal_title
+        glyphs = glyphs_of(title)
+        col = layout.column(align=True)
+        col.label(text=f"'{title.name}': {len(glyphs)} glyphs", icon='OUTLINER_COLLECTION')
+        if settings.source:
+            col.label(text=f"from '{settings.source.name}'", icon='FONT_DATA')
+        row = layout.row(align=True)
+        row.prop(settings, "preset", text="")
+        if settings.preset == 'gait':
+            row.prop(settings, "seed")
+        row.operator("mkt.apply_title_preset", text="", icon='PLAY')
+        layout.prop(settings, "strength", slider=True)
+        row = layout.row(align=True)
+        row.prop(settings, "stagger")
+        row.prop(settings, "direction", text="")
+        if settings.direction == 'RANDOM':
+            layout.prop(settings, "stagger_seed")
+        col = layout.column(align=True)
+        col.prop(settings, "loop_frames")
+        col.prop(settings, "start_frame")
+        col.prop(settings, "speed")
+        edited = [obj.modal_letter.letter for obj in glyphs if is_overridden(obj)]
+        if edited:
+            wrapped_label(layout, f"Edited on their own: {' '.join(edited)} (▶ overwrites them)", icon='INFO')
+        row = layout.row(align=True)
+        row.operator("mkt.remove_title_drive", icon='X')
+        row.operator("mkt.bake_title", icon='KEYFRAME')
+        row.operator("mkt.unbake_title", icon='DRIVER')
+        layout.operator("mkt.setup_title_render", icon='CAMERA_DATA')
 
 
 class MKT_PT_modes(_IntactSubpanel, bpy.types.Panel):
@@ -192,6 +238,7 @@ class MKT_PT_render(_ModalSubpanel, bpy.types.Panel):
 
 classes = (
     MKT_PT_letter,
+    MKT_PT_title,
     MKT_PT_modes,
     MKT_PT_drive,
     MKT_PT_drive_amplitudes,

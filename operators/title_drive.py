@@ -1,0 +1,144 @@
+"""The title's drive: a preset staggered through its glyphs; remove, bake, unbake, Set Up Render.
+
+Every glyph is checked before any is written, so a refused operator leaves the whole title as it
+was; the stagger is each glyph's Offset (`modal_core.title.stagger`).
+"""
+import bpy
+from bpy.props import EnumProperty, FloatProperty, IntProperty
+
+from ..modal_core.drive import phase_groups
+from ..modal_core.presets import MAX_STRENGTH, PRESETS, preset_drive
+from ..modal_core.stored import StoredBasis
+from ..modal_core.title import STAGGER_DIRECTIONS, stagger_offsets
+from . import animation
+from .render import frame_letters
+from .title import TITLE_DRIVE, drive_fingerprint, glyphs_of, is_overridden, title_of, title_problem
+
+
+class TitleOperator:
+    """Shared poll and checks: operators on the active object's title. Every glyph is checked before
+    any is written, so a refused operator leaves the whole title as it was."""
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if title_of(context.active_object) is None:
+            cls.poll_message_set("Select a title made by Compute Modes (its empty or one of its glyphs)")
+            return False
+        return True
+
+    def execute(self, context):
+        title = title_of(context.active_object)
+        problem = title_problem(title)
+        if problem:
+            self.report({'ERROR'}, problem)
+            return {'CANCELLED'}
+        return self.apply(context, title, glyphs_of(title))
+
+
+class MKT_OT_apply_title_preset(TitleOperator, bpy.types.Operator):
+    """Fill every glyph's drive with the preset, staggered through the title, and play it"""
+    bl_idname = "mkt.apply_title_preset"
+    bl_label = "Apply to Title"
+
+    preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()])
+    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=MAX_STRENGTH,
+                            description="How far the preset moves: 1 as designed")
+    stagger: FloatProperty(name="Stagger", default=0.5, min=0.0, max=4.0,
+                           description="0 all glyphs in step, 1 the wave covers one loop")
+    direction: EnumProperty(name="Direction", items=[(key, key.replace("_", " ").title(), text)
+                                                     for key, text in STAGGER_DIRECTIONS.items()])
+    stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
+
+    FIELDS = ("preset", "seed", "strength", "stagger", "direction", "stagger_seed")
+
+    def invoke(self, context, event):
+        settings = title_of(context.active_object).modal_title
+        for field in self.FIELDS:
+            setattr(self, field, getattr(settings, field))
+        return self.execute(context)
+
+    def apply(self, context, title, glyphs):
+        settings = title.modal_title
+        overridden = [obj.modal_letter.letter for obj in glyphs if is_overridden(obj)]
+        offsets = stagger_offsets(len(glyphs), self.stagger, self.direction, self.stagger_seed)
+        for obj, offset in zip(glyphs, offsets):
+            letter = obj.modal_letter
+            animation.stop(obj)  # drivers off first, so filling the settings does not rewrite them each time
+            joints = StoredBasis.from_record(letter["basis"]).joints()
+            drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed,
+                                 strength=self.strength, joints=joints)
+            animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
+            letter.preset, letter.seed, letter.strength = self.preset, self.seed, self.strength
+            letter.loop_frames, letter.start_frame, letter.speed = (settings.loop_frames, settings.start_frame,
+                                                                    settings.speed)
+            letter.offset = float(offset)
+            animation.write_drivers(obj)
+            letter[TITLE_DRIVE] = drive_fingerprint(letter)
+        for field in self.FIELDS:
+            setattr(settings, field, getattr(self, field))
+        message = (f"{self.preset.title()} on '{title.name}' ({len(glyphs)} glyphs), stagger {self.stagger:g} "
+                   f"{self.direction.replace('_', ' ').lower()}")
+        if overridden:
+            message += f"; overwrote the edited drive of {', '.join(repr(g) for g in overridden)}"
+        self.report({'WARNING'} if overridden else {'INFO'}, message)
+        return {'FINISHED'}
+
+
+class MKT_OT_remove_title_drive(TitleOperator, bpy.types.Operator):
+    """Remove every glyph's drivers and baked keyframes: the title at rest"""
+    bl_idname = "mkt.remove_title_drive"
+    bl_label = "Remove Drive"
+
+    def apply(self, context, title, glyphs):
+        for obj in glyphs:
+            animation.clear(obj)
+        return {'FINISHED'}
+
+
+class MKT_OT_bake_title(TitleOperator, bpy.types.Operator):
+    """Bake every glyph's drive to keyframes over one loop, repeated by a Cycles modifier"""
+    bl_idname = "mkt.bake_title"
+    bl_label = "Bake"
+
+    def apply(self, context, title, glyphs):
+        for obj in glyphs:
+            animation.bake(obj)
+        context.scene.frame_set(context.scene.frame_current)  # show the baked values now
+        self.report({'INFO'}, f"Baked {len(glyphs)} glyphs of '{title.name}'")
+        return {'FINISHED'}
+
+
+class MKT_OT_unbake_title(TitleOperator, bpy.types.Operator):
+    """Back from keyframes to the live sine drivers, on every glyph"""
+    bl_idname = "mkt.unbake_title"
+    bl_label = "Unbake"
+
+    def apply(self, context, title, glyphs):
+        if not any(animation.is_baked(obj) for obj in glyphs):
+            self.report({'ERROR'}, f"Nothing of '{title.name}' is baked")
+            return {'CANCELLED'}
+        for obj in glyphs:
+            animation.play(obj)
+        return {'FINISHED'}
+
+
+class MKT_OT_setup_title_render(TitleOperator, bpy.types.Operator):
+    """Frame the whole title with a camera and a light, give glyphs without a material the ink, and set
+    the frame range to one loop (Cycles and EEVEE)"""
+    bl_idname = "mkt.setup_title_render"
+    bl_label = "Set Up Render"
+
+    def apply(self, context, title, glyphs):
+        frame_letters(context.scene, glyphs)
+        return {'FINISHED'}
+
+
+classes = (
+    MKT_OT_apply_title_preset,
+    MKT_OT_setup_title_render,
+    MKT_OT_remove_title_drive,
+    MKT_OT_bake_title,
+    MKT_OT_unbake_title,
+)
