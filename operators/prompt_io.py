@@ -201,10 +201,9 @@ def _write_sculpted(obj, counts: list[int], job: dict, result: dict) -> None:
     block.value = 1.0
 
 
-def apply_result(obj, job_dir, job: dict, result: dict) -> None:
-    """Sculpted base, drive and drivers, and the record of where they came from. `job` and `result`
-    come from `read_finished`; everything about this object is checked before anything is written,
-    so a refused result leaves the object as it was."""
+def checked_result(obj, job_dir, job: dict, result: dict):
+    """Everything about this object checked, nothing written yet: the writing, as a function. A
+    title checks every glyph's result before it writes any."""
     _check_matches_basis(obj)
     letter = obj.modal_letter
     stored = StoredBasis.from_record(letter["basis"])
@@ -212,12 +211,23 @@ def apply_result(obj, job_dir, job: dict, result: dict) -> None:
     amplitudes, phases = _checked_drive(obj, stored, counts, job, result)
     written = _settings_written(letter, job_dir, job, result)
     _check_fits_blender(written)
-    animation.stop(obj)  # first: filling the settings would rewrite the drivers field by field
-    _write_sculpted(obj, counts, job, result)
-    for owner, name, value, _ in written:
-        setattr(owner, name, value)
-    animation.set_drive(letter, amplitudes, phases)
-    animation.write_drivers(obj)
+
+    def write() -> None:
+        animation.stop(obj)  # first: filling the settings would rewrite the drivers field by field
+        _write_sculpted(obj, counts, job, result)
+        for owner, name, value, _ in written:
+            setattr(owner, name, value)
+        animation.set_drive(letter, amplitudes, phases)
+        animation.write_drivers(obj)
+
+    return write
+
+
+def apply_result(obj, job_dir, job: dict, result: dict) -> None:
+    """Sculpted base, drive and drivers, and the record of where they came from. `job` and `result`
+    come from `read_finished`; everything about this object is checked before anything is written,
+    so a refused result leaves the object as it was."""
+    checked_result(obj, job_dir, job, result)()
 
 
 def read_finished(job_dir) -> tuple[dict, dict]:

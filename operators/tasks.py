@@ -2,8 +2,9 @@
 timer that drains it.
 
 Running handles cannot live in a .blend, so they sit in module-level singletons: `JOBS`, the
-latest job of each object (keyed by its `session_uid`, which survives renames and undo), and
-`SETUP`. Jobs run one at a time (one video model fills a GPU); the others wait their turn.
+latest job of each object (keyed by its `session_uid`, which survives renames and undo), `TITLES`,
+the latest run of each title (one job per glyph, in `JOBS` too), and `SETUP`. Jobs run one at a
+time (one video model fills a GPU); the others wait their turn, first come first served.
 
 A timer tick only moves events from the reader threads into these objects, shows a new preview
 and, at the end, writes the result onto the object. Files are read and checked on the reader
@@ -26,6 +27,7 @@ import numpy as np
 from ..sds_backend import protocol
 from . import prompt_io
 from .backend import EXIT, LINE, BackendError, ChildProcess, backend_command, log_tail
+from .title import TITLE_DRIVE, drive_fingerprint, glyphs_of, title_problem
 
 TICK = 0.1  # s between drains: progress looks live, and an idle tick costs well under a millisecond
 LOG_FILE = "backend.log"  # the backend's stderr, in its job folder
@@ -35,6 +37,7 @@ LIVE = (QUEUED, STARTING, RUNNING, CANCELLING)
 UI_AREAS = ('VIEW_3D', 'STATUSBAR', 'PREFERENCES')
 
 JOBS: dict[int, "PromptJob"] = {}
+TITLES: dict[int, "TitleJob"] = {}
 SETUP: "SetupTask | None" = None
 _previews = None  # the latest preview strip of each job, as an icon the panel can show
 
@@ -50,6 +53,10 @@ def find_object(uid: int):
 
 def job_of(obj) -> "PromptJob | None":
     return JOBS.get(obj.session_uid)
+
+
+def title_job_of(title) -> "TitleJob | None":
+    return TITLES.get(title.session_uid)
 
 
 def strip_to_grid(strip: np.ndarray) -> np.ndarray:
@@ -90,12 +97,16 @@ def _push_undo(message: str) -> None:
 class PromptJob:
     """One Animate from Prompt run of one object: its process, progress and outcome."""
 
-    def __init__(self, obj, job_dir: Path, python: Path, steps: int, resume: bool = False, ray_address: str = ""):
+    def __init__(self, obj, job_dir: Path, python: Path, steps: int, resume: bool = False, ray_address: str = "",
+                 title_uid: int | None = None):
         self.uid, self.name = obj.session_uid, obj.name
         self.job_dir, self.python, self.resume = Path(job_dir), python, resume
         self.ray_address = ray_address  # a Ray cluster to run on (sds_backend.batch.remote); empty: here
+        self.title_uid = title_uid  # a title's glyph: its result waits for the others (`TitleJob`)
+        self.result = None  # such a glyph's (job, result), once done
         self.status, self.message = QUEUED, "Waiting for the running job to finish"
         self.step, self.steps, self.eta_s = 0, steps, None
+        self.started_at = self.load_s = None  # when the process started; how long until its first event
         self.checkpoint_step = self.cancelled_step = self.error = None
         self.preview = None  # an ImagePreview: the latest frames as a grid
         self.process: ChildProcess | None = None
@@ -128,6 +139,7 @@ class PromptJob:
             else backend_command(self.python, *run)
         self.process = ChildProcess(command, log, conclude=lambda code: self._conclude(code, log))
         self.status, self.message = STARTING, "Starting the backend and loading the model"
+        self.started_at = time.monotonic()
 
     def _conclude(self, code: int, log: Path):
         """On the reader thread, after the exit: the checked result, or why there is none."""
@@ -168,6 +180,7 @@ class PromptJob:
         kind = event["event"]
         if kind == "started":
             self.step, self.steps = event["step"], event["steps"]
+            self.load_s = time.monotonic() - self.started_at
             if event["resumed"]:  # it continues from the checkpoint at that step
                 self.checkpoint_step = event["step"]
             if self.status == STARTING:
@@ -203,6 +216,10 @@ class PromptJob:
             print(f"Animate from Prompt, '{self.name}': {self.message}")
 
     def _apply(self, job: dict, result: dict) -> None:
+        if self.title_uid is not None:  # written with the title's other glyphs, by its TitleJob
+            self.result = (job, result)
+            self.status, self.message = DONE, f"Done: {result['steps_done']} steps, waiting for the other glyphs"
+            return
         obj = find_object(self.uid)
         if obj is None:
             self.status = FAILED
@@ -233,6 +250,148 @@ class PromptJob:
         preview.image_size = grid.shape[1], grid.shape[0]
         preview.image_pixels_float.foreach_set(grid.ravel())
         self.preview = preview
+
+
+class TitleJob:
+    """Animate from Prompt on a title: one PromptJob per glyph (each on a full canvas, as the video
+    model expects one letter), queued in reading order, seen as one progress bar. A glyph's result
+    waits in its job and its folder; when the last glyph is done, every result is checked and then
+    all are written, in one undo step. Until then the scene stays as it was, so a cancel or a
+    failure leaves it so, and Resume reruns only the glyphs that have no result yet."""
+
+    def __init__(self, title, jobs: list[PromptJob], letters: list[str]):
+        self.uid, self.name = title.session_uid, title.name
+        self.jobs, self.letters = jobs, letters  # in reading order
+        self.status, self.message = RUNNING, ""
+        self.step_s = None  # the latest seconds per step, for the estimate
+
+    @property
+    def live(self) -> bool:
+        return self.status in LIVE
+
+    @property
+    def resumable(self) -> bool:
+        return self.status in (FAILED, CANCELLED)
+
+    def glyph(self, i: int) -> str:
+        return f"Glyph {i + 1} of {len(self.jobs)} ('{self.letters[i]}')"
+
+    @property
+    def fraction(self) -> float:
+        total = sum(job.steps for job in self.jobs)
+        done = sum(job.steps if job.status == DONE else job.step for job in self.jobs)
+        return done / total if total else 0.0
+
+    def current(self) -> int | None:
+        """The glyph whose job runs (or, none running, waits next); None when none is live."""
+        live = [i for i, job in enumerate(self.jobs) if job.live]
+        return next((i for i in live if self.jobs[i].status != QUEUED), live[0] if live else None)
+
+    def eta_s(self, i: int) -> float | None:
+        """The running glyph's estimate, plus each later glyph's steps at its pace and its model load."""
+        job = self.jobs[i]
+        if job.eta_s is None:
+            return None
+        if job.step < job.steps:
+            self.step_s = job.eta_s / (job.steps - job.step)
+        later = [j for j in self.jobs[i + 1:] if j.status != DONE]
+        return job.eta_s + sum((j.steps - j.step) * (self.step_s or 0.0) + (job.load_s or 0.0) for j in later)
+
+    @property
+    def progress_text(self) -> str:
+        i = self.current() if self.live else None
+        if i is None:
+            return self.message
+        job = self.jobs[i]
+        if self.status == CANCELLING or job.status != RUNNING:
+            message = self.message if self.status == CANCELLING else job.message
+            return f"{self.glyph(i)}: {message[0].lower()}{message[1:]}"
+        eta = self.eta_s(i)
+        return f"{self.glyph(i)}: step {job.step}/{job.steps}{f', {duration(eta)} left' if eta is not None else ''}"
+
+    @property
+    def preview(self):
+        """The preview of the glyph running now, or of the latest that showed one."""
+        i = self.current()
+        shown = [job.preview for job in (self.jobs[:i + 1] if i is not None else self.jobs) if job.preview]
+        return shown[-1] if shown else None
+
+    def cancel(self) -> None:
+        for job in reversed(self.jobs):  # the queued ones first: none of them may start meanwhile
+            if job.status in (QUEUED, STARTING, RUNNING):
+                job.cancel()
+        self.status, self.message = CANCELLING, "Cancelling at the next step"
+
+    def update(self) -> bool:
+        """After the glyphs' updates: the title's end once none of its glyphs is live; True when it ended."""
+        ended = [i for i, job in enumerate(self.jobs) if job.status in (FAILED, CANCELLED)]
+        if ended:  # the title cannot finish this time: its waiting glyphs leave the queue
+            for job in self.jobs:
+                if job.status == QUEUED:
+                    job.cancel()
+        if not self.live or any(job.live for job in self.jobs):
+            return False
+        done = sum(job.status == DONE for job in self.jobs)
+        failed = [i for i in ended if self.jobs[i].status == FAILED]
+        if failed:
+            i = failed[0]
+            self.status = FAILED
+            self.message = f"{self.glyph(i)} failed: {self.jobs[i].message}. Nothing was applied; Resume reruns " \
+                           f"the {len(self.jobs) - done} glyphs without a result"
+            print(f"Animate from Prompt, '{self.name}': {self.message}")
+        elif ended:
+            i = next((i for i in ended if self.jobs[i].cancelled_step is not None), ended[0])
+            step = self.jobs[i].cancelled_step
+            self.status = CANCELLED
+            self.message = f"Cancelled at {self.glyph(i)[0].lower()}{self.glyph(i)[1:]}" \
+                           f"{f', step {step}' if step is not None else ''}; nothing was applied. Resume keeps " \
+                           f"the {done} done and continues from there"
+        else:
+            self._apply()
+        return True
+
+    def _apply(self) -> None:
+        title = find_object(self.uid)
+        glyphs = [find_object(job.uid) for job in self.jobs]
+        kept = "; nothing was applied, the results stay in their job folders"
+        if title is None or None in glyphs or glyphs_of(title) != glyphs:
+            self.status = FAILED
+            self.message = f"'{self.name}' lost or changed its glyphs meanwhile (deleted, recomputed, or its file " \
+                           f"closed){kept}: run Animate from Prompt on the title again"
+            return
+        problem = title_problem(title)
+        if problem:
+            self.status, self.message = FAILED, problem + kept
+            return
+        writes = []
+        for i, (obj, job) in enumerate(zip(glyphs, self.jobs)):
+            try:
+                writes.append(prompt_io.checked_result(obj, job.job_dir, *job.result))
+            except prompt_io.PromptError as exc:
+                self.status, self.message = FAILED, f"{self.glyph(i)}: {exc}{kept}"
+                return
+        for obj, write in zip(glyphs, writes):
+            write()
+            obj.modal_letter[TITLE_DRIVE] = drive_fingerprint(obj.modal_letter)  # the title's drive now
+        job, result = self.jobs[0].result
+        self.status = DONE
+        self.message = f"Done: '{job['caption']}' on {len(glyphs)} glyphs, {result['steps_done']} steps each"
+        _push_undo("Animate Title from Prompt")
+
+    def resumed(self, python: Path, ray_address: str) -> "TitleJob":
+        """The title again: the glyphs with a result keep it; the others resume from their checkpoint,
+        or start over where they have none (they never started, or failed before one)."""
+        jobs = []
+        for job in self.jobs:
+            if job.status != DONE:
+                resume = (job.job_dir / protocol.CHECKPOINT_FILE).is_file()
+                again = PromptJob(find_object(job.uid), job.job_dir, python, job.steps, resume=resume,
+                                  ray_address=ray_address, title_uid=self.uid)
+                if resume:  # the progress bar continues where it stopped rather than dipping to the start
+                    again.step = job.cancelled_step if job.cancelled_step is not None else job.checkpoint_step or 0
+                job = again
+            jobs.append(job)
+        return TitleJob(find_object(self.uid), jobs, self.letters)
 
 
 class SetupTask:
@@ -274,7 +433,7 @@ def _running() -> bool:
 
 
 def _busy() -> bool:
-    return any(job.live for job in JOBS.values()) or (SETUP is not None and SETUP.live)
+    return any(job.live for job in (*JOBS.values(), *TITLES.values())) or (SETUP is not None and SETUP.live)
 
 
 def _start_next() -> None:
@@ -287,6 +446,12 @@ def _start_next() -> None:
             return
 
 
+def progress_bars() -> list:
+    """What the status bar shows: one bar per live title, one per live job of a single letter."""
+    return [*(title for title in TITLES.values() if title.live),
+            *(job for job in JOBS.values() if job.live and job.title_uid is None)]
+
+
 def redraw(area_types=UI_AREAS) -> None:
     for window in bpy.context.window_manager.windows:
         for area in window.screen.areas:
@@ -295,7 +460,7 @@ def redraw(area_types=UI_AREAS) -> None:
 
 
 def tick() -> float | None:
-    """One drain of every job and the setup (the timer's callback)."""
+    """One drain of every job, title and the setup (the timer's callback)."""
     changed = False
     for job in list(JOBS.values()):
         if job.process is not None and job.live:
@@ -306,6 +471,13 @@ def tick() -> float | None:
                 job.process.stop()
                 job.status, job.message = FAILED, f"Internal error ({type(exc).__name__}: {exc}); see the console"
                 changed = True
+    for title in list(TITLES.values()):  # after its glyphs' updates, before the queue moves on
+        try:
+            changed |= title.update()
+        except Exception as exc:
+            traceback.print_exc()
+            title.status, title.message = FAILED, f"Internal error ({type(exc).__name__}: {exc}); see the console"
+            changed = True
     if not _running() and any(job.status == QUEUED for job in JOBS.values()):
         _start_next()
         changed = True
@@ -326,11 +498,22 @@ def submit(job: PromptJob) -> None:
     """Start now, or queue behind the running job; raises BackendError when it cannot start."""
     if not _running():
         job.start()
-    JOBS[job.uid] = job  # replaces the object's finished job
+    JOBS.pop(job.uid, None)  # replaces the object's finished job, at the end of the queue
+    JOBS[job.uid] = job
     _ensure_timer()
 
 
-def wait(job: PromptJob, report=print) -> None:
+def submit_title(title: TitleJob) -> None:
+    """Queue every glyph without a result, in reading order; raises BackendError when the first cannot
+    start (then nothing is queued)."""
+    for job in title.jobs:
+        if job.status != DONE:
+            submit(job)
+    TITLES[title.uid] = title
+    _ensure_timer()  # glyphs all done already (an apply that failed): the next tick applies them
+
+
+def wait(job: PromptJob | TitleJob, report=print) -> None:
     """Block until the job ends, ticking as the timer would (background mode has no timers)."""
     shown = None
     while job.live:
@@ -362,6 +545,7 @@ def unregister():
         if job.process is not None:
             job.process.stop()
     JOBS.clear()
+    TITLES.clear()
     if SETUP is not None:
         SETUP.process.stop()
         SETUP = None

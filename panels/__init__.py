@@ -1,9 +1,9 @@
 """Blender panels: the sidebar tab, the Show Parts viewport overlay and the status bar's job progress."""
 import bpy
 
-from . import overlay, sidebar, status
+from . import overlay, sidebar, status, title_prompt
 
-classes = sidebar.classes
+classes = sidebar.classes + title_prompt.classes
 
 
 def register():

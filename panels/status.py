@@ -1,13 +1,13 @@
-"""Animate from Prompt in the status bar: a progress bar per running job, seen from any editor."""
+"""Animate from Prompt in the status bar: a progress bar per running job (a title's glyphs: one for
+all), seen from any editor."""
 import bpy
 
 from ..operators import tasks
 
 
 def draw(self, context):
-    for job in tasks.JOBS.values():
-        if job.live:
-            self.layout.progress(factor=job.fraction, type='BAR', text=f"{job.name}: {job.progress_text}")
+    for job in tasks.progress_bars():
+        self.layout.progress(factor=job.fraction, type='BAR', text=f"{job.name}: {job.progress_text}")
 
 
 def register():

@@ -8,7 +8,8 @@ DEJAVU = harness.REPO / "modal_core/fonts/dejavu_sans/DejaVuSans.ttf"
 
 def snapshot(bpy):
     """Everything Compute Modes could touch."""
-    kinds = ("objects", "curves", "shape_keys", "actions", "materials", "cameras", "lights", "worlds", "fonts")
+    kinds = ("objects", "curves", "shape_keys", "actions", "materials", "cameras", "lights", "worlds", "fonts",
+             "collections")
     return ({kind: sorted(i.name for i in getattr(bpy.data, kind)) for kind in kinds},
             {o.name: (o.hide_get(), o.hide_render, o.select_get()) for o in bpy.context.view_layer.objects},
             {c.name: c.body for c in bpy.data.curves if c.id_type == 'CURVE' and hasattr(c, "body")})
@@ -33,19 +34,51 @@ def test_not_a_text_object_says_why_it_is_greyed_out(bpy):
     bpy.context.scene.collection.objects.link(mesh)
     bpy.context.view_layer.objects.active = mesh
     assert not bpy.ops.mkt.compute_modes.poll()
-    refused(bpy, "'Cube' is a mesh object; Compute Modes works on a text object holding one letter")
+    refused(bpy, "'Cube' is a mesh object; Compute Modes works on a text object holding a letter or a title")
 
 
 @pytest.mark.parametrize("body,match", [
     ("", "The text is empty"),
     ("   ", "only spaces"),
-    ("KA", "2 characters .'KA'.; one letter per object for now"),
     ("\u200b", "draws no ink"),
 ])
 def test_text_that_is_not_one_letter(bpy, body, match):
     harness.text_object(body)
     assert bpy.ops.mkt.compute_modes.poll()  # the text itself is fine; its content is not
     refused(bpy, match)
+
+
+def test_a_glyph_the_font_lacks_in_the_middle_of_a_title_is_named_with_its_place(bpy):
+    harness.text_object("AB \u4e00C", font=DEJAVU)
+    refused(bpy, r"The font 'DejaVu Sans Book' has no glyph for the 3rd glyph \('一', character 4\) \(U\+4E00\)")
+
+
+def test_a_title_over_the_limit(bpy, extension):
+    limit = extension.modal_core.title.MAX_GLYPHS
+    harness.text_object("AB" * (limit // 2) + "C")
+    refused(bpy, f"The text has {limit + 1} glyphs; a title holds at most {limit}")
+
+
+def test_a_text_on_a_curve(bpy):
+    path = bpy.data.objects.new("Path", bpy.data.curves.new("Path", 'CURVE'))
+    bpy.context.scene.collection.objects.link(path)
+    text = harness.text_object("WAVE")
+    text.data.follow_curve = path
+    refused(bpy, "'Text' follows the curve 'Path' .Text on Curve.*Clear Font > Transform > Text on Curve")
+
+
+def test_a_title_whose_glyph_lost_its_keys_is_refused_whole(bpy, extension):
+    harness.text_object("KAB")
+    bpy.ops.mkt.compute_modes()
+    title = bpy.context.active_object
+    glyph = extension.operators.title.glyphs_of(title)[2]
+    glyph.shape_key_remove(glyph.data.shape_keys.key_blocks[3])
+    bpy.context.view_layer.objects.active = title
+    before = [g.data.shape_keys.animation_data for g in extension.operators.title.glyphs_of(title)]
+    with pytest.raises(RuntimeError, match="Text Modes 03 B"):
+        bpy.ops.mkt.apply_title_preset(preset='wave')
+    assert [g.data.shape_keys.animation_data for g in extension.operators.title.glyphs_of(title)] == before == \
+        [None, None, None]  # not one glyph driven
 
 
 def test_a_glyph_the_font_lacks(bpy):

@@ -7,7 +7,7 @@ from tests.blender import harness
 SIZE = 64
 
 
-def render(bpy, path, engine='CYCLES'):
+def render(bpy, path, engine='CYCLES', size=(SIZE, SIZE)):
     scene = bpy.context.scene
     scene.render.engine = engine
     if engine == 'CYCLES':
@@ -17,7 +17,7 @@ def render(bpy, path, engine='CYCLES'):
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)
     image = bpy.data.images.load(str(path))
-    pixels = np.array(image.pixels[:]).reshape(SIZE, SIZE, 4)[::-1]  # Blender's rows run bottom-up
+    pixels = np.array(image.pixels[:]).reshape(size[1], size[0], 4)[::-1]  # Blender's rows run bottom-up
     bpy.data.images.remove(image)
     return pixels[..., :3].mean(axis=2) < 0.5  # dark ink on light paper
 
