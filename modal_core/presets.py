@@ -7,6 +7,7 @@ kinds and layers only, so they work on every letter, every face and every part c
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import linprog
 
 from .drive import A_MAX, HARMONICS, Drive, phase_groups
 from .joints import Joints
@@ -20,6 +21,10 @@ PRESETS = {
     "gait": "A random but repeatable stride: every mode, harmonics falling off (seeded)",
 }
 GAIT_SCALE = {"rigid": 0.06, "whole": 0.1, "local": 0.08}  # peak share per layer at k = 1
+# The issue's bar is 0.2; the rates' linear reading of a whole drive comes within a few % of the
+# drawn curve's
+WIDTH_BUDGET = float(__import__("os").environ.get("WB", "0.15"))
+BUDGET_TIMES = 32  # loop times the budget is checked at (the report's clips have 16 frames)
 MAX_STRENGTH = 4.0  # the largest preset peak (0.2 of a_max) stays below a_max at this strength
 
 
@@ -30,11 +35,39 @@ def amplitude_for_peak(peak: float, a_max: float, harmonics: int) -> float:
     return a_max * np.sqrt(harmonics) * float(np.arctanh(peak))
 
 
+def keep_strokes(drive: Drive, modes, rates: np.ndarray) -> Drive:
+    """`drive` with the modes that would change some stroke's width by more than WIDTH_BUDGET
+    played smaller, each by its own factor in [0, 1], giving up as little motion as it can.
+
+    `rates` (P, n_modes) are each stroke's width change per px of α (`stroke_width_rates`); the
+    change a drive makes is read as Σ_m rates_pm α_m(t) over the loop, and the factors are the
+    linear program that keeps it within the budget at every stroke and time while keeping the
+    most motion (each mode's RMS α times its factor). The rigid modes share one factor: the joints'
+    constraint is linear, so the rigid motion scaled keeps every joint together still."""
+    alpha = drive.coefficients(drive.loop_times(BUDGET_TIMES))
+    rigid = np.array([m.layer == "rigid" for m in modes])
+    moving = np.abs(drive.amplitudes).sum(axis=1) > 0
+    groups = [g for g in [np.flatnonzero(rigid & moving)] + [[m] for m in np.flatnonzero(~rigid & moving)] if len(g)]
+    change = np.stack([alpha[:, g] @ rates[:, g].T for g in groups], axis=-1).reshape(-1, len(groups))
+    if not groups or np.abs(change.sum(axis=1)).max() <= WIDTH_BUDGET:
+        return drive
+    change = change[np.abs(change).sum(axis=1) > WIDTH_BUDGET]  # no factors in [0, 1] can break the others
+    size = np.array([np.sqrt((alpha[:, g] ** 2).mean(axis=0).sum()) for g in groups])
+    fit = linprog(-size, A_ub=np.vstack([change, -change]), b_ub=np.full(2 * len(change), WIDTH_BUDGET),
+                  bounds=[(0.0, 1.0)] * len(groups), method="highs")
+    factor = np.ones(len(modes))
+    for g, f in zip(groups, fit.x if fit.status == 0 else np.zeros(len(groups))):
+        factor[g] = f
+    return Drive(drive.amplitudes * factor[:, None], drive.phases, drive.phase_group, a_max=drive.a_max)
+
+
 def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonics: int = HARMONICS,
-                 strength: float = 1.0, joints: Joints | None = None) -> Drive:
+                 strength: float = 1.0, joints: Joints | None = None, strokes: np.ndarray | None = None) -> Drive:
     """The drive for preset `name` on these modes (ModeInfo-like: .part, .kind, .layer); `strength`
     scales every peak (1 is the preset as designed). With the letter's `joints` (its basis's
-    `joints()`), the parts' turns and shifts keep every joint together (`Joints.keep_together`)."""
+    `joints()`), the parts' turns and shifts keep every joint together (`Joints.keep_together`);
+    with its `strokes` (`StoredBasis.stroke_rates`, `stroke_width_rates`), no stroke's width
+    changes by more than WIDTH_BUDGET (`keep_strokes`)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     if harmonics < 3:
@@ -82,4 +115,5 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
         phases = rng.uniform(-np.pi, np.pi, len(groups))
     if joints is not None:
         amplitudes = joints.keep_together(amplitudes, phases[group])
-    return Drive(amplitudes, phases, group, a_max=a_max)
+    drive = Drive(amplitudes, phases, group, a_max=a_max)
+    return keep_strokes(drive, modes, strokes) if strokes is not None else drive

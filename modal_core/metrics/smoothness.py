@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import shapely
 
+from ..curve_modes import sample_contour, sample_corners, segment_samples
 from ..interpolate import spread_pinv, windowed_moments
 from ..outline import GLYPH_HEIGHT, Outline, filled_region
 
@@ -45,6 +46,8 @@ PAIR_ALONG_NORMAL = 0.9  # cosine between the chord across the stroke and the no
 MAX_STROKE = 0.4  # of the glyph height: wider pairs span a counter, not a stroke
 STROKE_SPREAD = 1.5  # pairs wider than this many times the median pair are not across a stroke
 SIDE_REACH = 1.0  # rest widths along the opposite side that a stroke's width is read over (shear up to 45°)
+RATE_SPACING = 1.0  # px between the samples `stroke_width_rates` reads (its pairs are PAIR_SPACING apart, as here)
+RATE_STEP = 3.0  # px of α: about the largest α a preset plays on a mode
 
 
 @dataclass(frozen=True)
@@ -69,11 +72,17 @@ class DrawnRest:
 
     def __post_init__(self):
         self._runs = [_runs(c, k) for c, k in zip(self.contours, self.corners)]
-        pairs = stroke_pairs(self.contours, self.fill_rule)
-        sides = opposite_sides(self.contours, self.corners, pairs)
-        widths = stroke_widths(np.vstack(self.contours)[None], pairs, sides)[0]
-        read = np.isfinite(widths) & (widths > 0)
-        self._pairs, self._sides, self._rest_widths = pairs[read], sides[read], widths[read]
+        self._pairs, self._sides, self._rest_widths = read_strokes(self.contours, self.corners, self.fill_rule)
+
+
+def read_strokes(contours, corners, fill_rule: str = "nonzero") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stroke pairs of a rest outline's samples, their opposite sides and rest widths (px),
+    only where a width can be read."""
+    pairs = stroke_pairs(contours, fill_rule)
+    sides = opposite_sides(contours, corners, pairs)
+    widths = stroke_widths(np.vstack(contours)[None], pairs, sides)[0]
+    read = np.isfinite(widths) & (widths > 0)
+    return pairs[read], sides[read], widths[read]
 
 
 def _edge_angles(points: np.ndarray) -> np.ndarray:
@@ -273,6 +282,23 @@ def stroke_widths(points: np.ndarray, pairs: np.ndarray, sides: np.ndarray) -> n
     width = distance.min(axis=-1)
     at_end = [np.linalg.norm(nearest - points[:, sides[:, e]], axis=-1) < 1e-9 for e in (0, -1)]
     return np.where(at_end[0] | at_end[1], np.nan, width)
+
+
+def stroke_width_rates(curve) -> np.ndarray:
+    """(P, n_modes): per stroke pair of a `ModalCurve` as Blender draws it (the pairs and widths
+    this report reads), its width change as a share of its rest width per px of each mode's α.
+    A secant over RATE_STEP px, a preset's reach, not the slope at rest: where parts turn about a
+    hinge a stroke's width changes faster than linearly."""
+    to_canvas, fill_rule = curve.basis.transform.to_canvas, curve.outline.fill_rule
+    counts = [segment_samples(to_canvas(c), RATE_SPACING) for c in curve.outline.contours]
+    n = curve.basis.n_modes
+    frames = [Outline.from_bezier_points(curve.control_points(a), fill_rule)
+              for a in np.vstack([np.zeros(n), RATE_STEP * np.eye(n)])]
+    samples = np.concatenate([np.stack([to_canvas(sample_contour(f.contours[k], c)) for f in frames])
+                              for k, c in enumerate(counts)], axis=1)
+    rest = np.split(samples[0], np.cumsum([c.sum() for c in counts])[:-1])
+    pairs, sides, widths = read_strokes(rest, sample_corners(curve.outline, counts), fill_rule)
+    return np.nan_to_num((stroke_widths(samples[1:], pairs, sides) / widths[None] - 1) / RATE_STEP).T
 
 
 def _ink(contours, fill_rule):

@@ -26,7 +26,7 @@ from ..presets import PRESETS, preset_drive
 from ..typefaces import typeface_bank
 from .clip import Clip
 from .motion import motion_metrics
-from .smoothness import Smoothness, smoothness
+from .smoothness import Smoothness, smoothness, stroke_width_rates
 
 LETTERS = "KARSW"
 SLIDER_POSES = (0.3, 1.0)
@@ -53,8 +53,8 @@ class ModeRow:
 
 
 def preset_row(curve: ModalCurve, rest, face: str, letter: str, preset: str, strength: float = 1.0,
-               joints=None) -> ClipRow:
-    drive = preset_drive(preset, curve.basis.modes, strength=strength, joints=joints)
+               joints=None, strokes=None) -> ClipRow:
+    drive = preset_drive(preset, curve.basis.modes, strength=strength, joints=joints, strokes=strokes)
     alphas = drive.coefficients(drive.loop_times(FRAMES_PER_LOOP))
     frames = curve.drawn(alphas)
     points = np.concatenate(frames, axis=1)
@@ -82,8 +82,9 @@ def measure(faces, letters: str = LETTERS, presets=tuple(PRESETS), with_modes: b
                 warnings.simplefilter("ignore")
                 curve = modal_curve(outline, letter)
             rest = curve.drawn_rest()
-            joints = curve.basis.joints()  # as Blender's Apply Preset plays them
-            clips += [preset_row(curve, rest, face.slug, letter, p, joints=joints) for p in presets]
+            # as Blender's Apply Preset plays them
+            joints, strokes = curve.basis.joints(), stroke_width_rates(curve)
+            clips += [preset_row(curve, rest, face.slug, letter, p, joints=joints, strokes=strokes) for p in presets]
             if with_modes:
                 modes += mode_rows(curve, rest, face.slug, letter)
     return clips, modes

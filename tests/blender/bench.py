@@ -3,7 +3,9 @@
     python -m tests.blender.bench [--repeat 7]
 
 Goals (2-core CPU): Compute Modes on a 4-part letter under 0.5 s including the shape keys; a
-frame change with every mode driven under 2 ms; baking a 48-frame loop.
+frame change with every mode driven under 2 ms; baking a 48-frame loop. For a 10-glyph title
+(MODALTYPES: ten different glyphs; HELLO WORLD: ten, two of them repeats) Compute Modes under 1 s
+and a frame change with every glyph's drivers under 5 ms.
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ import numpy as np
 
 from tests.blender import harness
 
-LETTERS = ("E", "M", "K")  # E and M have four parts, K three
+TEXTS = ("E", "M", "K", "MODALTYPES", "HELLO WORLD")  # E and M have four parts, K three; two titles
 
 
 def timed(fn) -> float:
@@ -30,40 +32,48 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=7)
     args = parser.parse_args(argv)
-    harness.start()
+    extension = harness.start()
     import bpy
 
     rows = []
-    for letter in LETTERS:
+    for body in TEXTS:
         bpy.ops.wm.read_homefile(use_empty=True)
-        harness.text_object(letter)
+        harness.text_object(body)
         bpy.ops.mkt.compute_modes()  # warm: imports, caches
         compute = [timed(bpy.ops.mkt.compute_modes) for _ in range(args.repeat)]
-        obj = bpy.context.active_object
-        settings = obj.modal_letter
-        settings.loop_frames = 48
-        bpy.ops.mkt.apply_preset(preset='gait')
+        active = bpy.context.active_object
+        if active.modal_title.is_title:
+            letters = extension.operators.title.glyphs_of(active)
+            active.modal_title.loop_frames = 48
+            bpy.ops.mkt.apply_title_preset(preset='gait', stagger=0.5)
+            bake_op, unbake_op = bpy.ops.mkt.bake_title, bpy.ops.mkt.unbake_title
+        else:
+            letters = [active]
+            active.modal_letter.loop_frames = 48
+            bpy.ops.mkt.apply_preset(preset='gait')
+            bake_op, unbake_op = bpy.ops.mkt.bake_drive, bpy.ops.mkt.unbake_drive
         scene = bpy.context.scene
         frames = []
         for _ in range(args.repeat):
             frames += [timed(lambda f=f: scene.frame_set(f)) for f in range(1, 49)]
         bake = []
         for _ in range(args.repeat):
-            bake.append(timed(bpy.ops.mkt.bake_drive))
-            bpy.ops.mkt.unbake_drive()
-        rows.append((letter, len(settings.parts), len(settings.modes),
-                     sum(len(s.bezier_points) for s in obj.data.splines), obj.data.resolution_u,
+            bake.append(timed(bake_op))
+            unbake_op()
+        rows.append((body, len(letters), sum(len(o.modal_letter.parts) for o in letters),
+                     sum(len(o.modal_letter.modes) for o in letters),
+                     sum(len(s.bezier_points) for o in letters for s in o.data.splines),
                      np.median(compute) * 1e3, np.median(frames) * 1e3, np.median(bake) * 1e3))
 
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
                platform.processor()) if os.path.exists("/proc/cpuinfo") else platform.processor()
     print(f"\nBlender {bpy.app.version_string}, built-in font, {os.cpu_count()} cores: {cpu}")
     print(f"medians of {args.repeat} runs (frame change: {args.repeat} x 48 frames)\n")
-    header = f"{'letter':<7}{'parts':>6}{'modes':>6}{'points':>7}{'res':>4}" \
+    header = f"{'text':<13}{'glyphs':>7}{'parts':>6}{'modes':>6}{'points':>7}" \
              f"{'Compute Modes ms':>18}{'frame change ms':>17}{'bake 48 frames ms':>19}"
     print(header + "\n" + "-" * len(header))
-    for letter, parts, modes, points, res, compute, frame, bake in rows:
-        print(f"{letter:<7}{parts:>6}{modes:>6}{points:>7}{res:>4}{compute:>18.1f}{frame:>17.3f}{bake:>19.1f}")
+    for body, glyphs, parts, modes, points, compute, frame, bake in rows:
+        print(f"{body:<13}{glyphs:>7}{parts:>6}{modes:>6}{points:>7}{compute:>18.1f}{frame:>17.3f}{bake:>19.1f}")
     return 0
 
 

@@ -5,6 +5,8 @@ Runs Blender headless (the bpy module) with the built extension installed in a t
 folder, exactly as a designer would use it: Compute Modes, a preset, Set Up Render. Writes
 `K_loop.gif` (one seamless loop), `K_strip.png` (eight frames of it side by side) and
 `K_loop.blend` (which plays without the extension: its drivers are simple expressions). Then
+`title_loop.gif`: the title "Hello" (built-in font) waving, the wave staggered left to right
+through its glyphs. Then
 `presets_sheet.png`: every preset (columns) on K A R S W (rows) in the built-in font, four frames
 of the loop each, drawn from the curve Blender evaluates; and `smoothness_builtin.json`, the
 smoothness measure (`modal_core.metrics.smoothness`) of the same clips over 16 frames.
@@ -33,6 +35,7 @@ from tests.blender.predict import blender_outline
 STRIP_FRAMES = 8
 SHEET_FRAMES = (0, 4, 8, 12)  # of a 16-frame loop
 MEASURED_FRAMES = 16
+TITLE_STAGGER = 0.5  # half a loop from the H to the o: the wave reads as travelling
 
 
 def presets_sheet(bpy, out: Path) -> list[dict]:
@@ -64,6 +67,43 @@ def presets_sheet(bpy, out: Path) -> list[dict]:
     return measured
 
 
+def fresh_scene(bpy, args, width: int) -> None:
+    """An empty scene rendering `width` × args.size px with Cycles on the CPU, 24 fps."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = width, args.size
+    scene.render.resolution_percentage, scene.render.fps, scene.render.engine = 100, 24, 'CYCLES'
+    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = 'CPU', args.samples, False
+
+
+def render_loop(bpy, gif: Path) -> list:
+    """Render the scene's frame range with its settings into a looping GIF; the frames."""
+    scene = bpy.context.scene
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        scene.render.filepath = f"{tmp}/frame_"
+        scene.render.image_settings.file_format = 'PNG'
+        bpy.ops.render.render(animation=True)
+        frames = [Image.open(p).convert("RGB") for p in sorted(Path(tmp).glob("frame_*.png"))]
+    print(f"rendered {len(frames)} frames at {scene.render.resolution_x} × {scene.render.resolution_y} px "
+          f"in {time.perf_counter() - start:.1f} s")
+    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=round(1000 / scene.render.fps), loop=0)
+    return frames
+
+
+def title_loop(bpy, args) -> None:
+    """"Hello" in the built-in font, the wave staggered through it, rendered with Cycles."""
+    harness.text_object("Hello")
+    bpy.ops.mkt.compute_modes()
+    title = bpy.context.active_object
+    title.modal_title.loop_frames = args.frames
+    bpy.ops.mkt.apply_title_preset(preset='wave', stagger=TITLE_STAGGER, direction='LEFT_TO_RIGHT')
+    bpy.ops.mkt.setup_title_render()
+    bpy.ops.wm.save_as_mainfile(filepath=str((args.out / "title_loop.blend").resolve()))
+    render_loop(bpy, args.out / "title_loop.gif")
+    print(f"wrote {args.out / 'title_loop.gif'} and {args.out / 'title_loop.blend'}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tests.blender.demo", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -77,15 +117,8 @@ def main(argv=None) -> int:
 
     harness.start()
     import bpy
-    bpy.ops.wm.read_homefile(use_empty=True)
     bpy.context.preferences.filepaths.save_version = 0  # no K_loop.blend1 beside the file
-    scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = args.size
-    scene.render.resolution_percentage = 100
-    scene.render.fps = 24
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = 'CPU', args.samples, False
-
+    fresh_scene(bpy, args, args.size)
     harness.text_object("K")
     bpy.ops.mkt.compute_modes()
     letter = bpy.context.active_object.modal_letter
@@ -94,22 +127,17 @@ def main(argv=None) -> int:
     bpy.ops.mkt.setup_render()
     bpy.ops.wm.save_as_mainfile(filepath=str((args.out / "K_loop.blend").resolve()))
 
-    start = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        scene.render.filepath = f"{tmp}/frame_"
-        scene.render.image_settings.file_format = 'PNG'
-        bpy.ops.render.render(animation=True)
-        frames = [Image.open(p).convert("RGB") for p in sorted(Path(tmp).glob("frame_*.png"))]
-    print(f"rendered {len(frames)} frames at {args.size} px in {time.perf_counter() - start:.1f} s")
-
     gif = args.out / "K_loop.gif"
-    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=round(1000 / scene.render.fps), loop=0)
+    frames = render_loop(bpy, gif)
     picks = [frames[i * len(frames) // STRIP_FRAMES] for i in range(STRIP_FRAMES)]
     strip = Image.new("RGB", (args.size * STRIP_FRAMES, args.size))
     for i, frame in enumerate(picks):
         strip.paste(frame, (i * args.size, 0))
     strip.save(args.out / "K_strip.png")
     print(f"wrote {gif}, {args.out / 'K_strip.png'} and {args.out / 'K_loop.blend'}")
+
+    fresh_scene(bpy, args, 2 * args.size)
+    title_loop(bpy, args)
 
     measured = presets_sheet(bpy, args.out)
     (args.out / "smoothness_builtin.json").write_text(json.dumps(measured, indent=1, default=float))

@@ -434,18 +434,37 @@ def setup_running(bpy, tasks, tmp_path):
     return None
 
 
+def title_made(bpy, tasks, tmp_path):
+    """Compute Modes on "KAB": the title's empty is active."""
+    harness.text_object("KAB")
+    assert bpy.ops.mkt.compute_modes() == {'FINISHED'}
+    return bpy.context.active_object
+
+
+def title_glyph_edited(bpy, tasks, tmp_path):
+    """The title waving with a random stagger; its A, then selected, edited on its own."""
+    title = title_made(bpy, tasks, tmp_path)
+    title.modal_title.direction = 'RANDOM'
+    assert bpy.ops.mkt.apply_title_preset(preset='wave', direction='RANDOM') == {'FINISHED'}
+    glyph = bpy.data.objects["Text Modes 02 A"]
+    bpy.context.view_layer.objects.active = glyph
+    glyph.modal_letter.modes[0].amplitudes = (4.0, 0.0, 0.0)
+    return glyph
+
+
 STATES = (no_object, text, modal, driven_by_gait, baked, job_running, job_failed, result_recorded, key_deleted,
-          shape_keys_cleared, setup_running)
+          shape_keys_cleared, setup_running, title_made, title_glyph_edited)
 SIDEBAR = ("MKT_PT_letter", "MKT_PT_modes", "MKT_PT_drive", "MKT_PT_drive_amplitudes", "MKT_PT_prompt",
            "MKT_PT_render")
 ALWAYS = ("MKT_PT_letter.draw", "MKT_Preferences.draw", "STATUSBAR_HT_header+status.draw",
           "TOPBAR_MT_file_export+export.menu_export")
 ALL = tuple(sorted(ALWAYS + tuple(f"{name}.draw" for name in SIDEBAR[1:])))
 DAMAGED = tuple(sorted(ALWAYS + ("MKT_PT_prompt.draw", "MKT_PT_render.draw")))  # no sliders, no drive
+TITLE = ("MKT_PT_title.draw", "MKT_PT_title_prompt.draw")  # drawn while a title or one of its glyphs is active
 
 
 def test_the_extensions_draw_functions_are_found(bpy, extension):
-    assert [d.name for d in drawables()] == sorted(ALL)
+    assert [d.name for d in drawables()] == sorted(ALL + TITLE)
 
 
 @pytest.mark.parametrize("state", STATES, ids=lambda s: s.__name__)
@@ -462,7 +481,7 @@ def _expect_no_letter(obj, drawn, tasks):
     assert sorted(drawn) == sorted(ALWAYS)
     letter = drawn["MKT_PT_letter.draw"]
     assert letter.operators == [("mkt.compute_modes", obj is not None)]
-    assert letter.texts == ["Select a text object holding one letter"]
+    assert letter.texts == ["Select a text object: a letter, a word or lines"]
     prefs = drawn["MKT_Preferences.draw"]
     assert prefs.operators == [("mkt.setup_backend", False)]  # offline: the bpy module never goes online
     assert prefs.properties == ["backend_python", "model", "device", "ray_address", "steps", "seed"]
@@ -554,7 +573,32 @@ def _expect_damaged(obj, drawn, tasks):
     assert drawn["MKT_PT_prompt.draw"].operators[0][0] == "mkt.animate_from_prompt"
 
 
-EXPECTED = {"no_object": _expect_no_letter, "text": _expect_no_letter, "setup_running": _expect_no_letter,
+TITLE_OPERATORS = ["mkt.apply_title_preset", "mkt.remove_title_drive", "mkt.bake_title", "mkt.unbake_title",
+                   "mkt.setup_title_render"]
+
+
+def _expect_title(obj, drawn, tasks):
+    assert sorted(drawn) == sorted(ALWAYS + TITLE)
+    assert drawn["MKT_PT_letter.draw"].texts == [] and drawn["MKT_PT_letter.draw"].operators == [
+        ("mkt.compute_modes", True)]  # again, from the title
+    title = drawn["MKT_PT_title.draw"]
+    assert title.texts == ["'Text Modes': 3 glyphs", "from 'Text'"]
+    assert title.properties == ["preset", "strength", "stagger", "direction", "loop_frames", "start_frame", "speed"]
+    assert title.operators == [(op, True) for op in TITLE_OPERATORS]
+    assert any(op == "mkt.animate_title_from_prompt" for op, _ in drawn["MKT_PT_title_prompt.draw"].operators)
+
+
+def _expect_glyph(obj, drawn, tasks):
+    assert sorted(drawn) == sorted(ALL + TITLE)
+    assert drawn["MKT_PT_letter.draw"].texts[:2] == [
+        f"A: {len(obj.modal_letter.modes)} modes, {len(obj.modal_letter.parts)} parts", "glyph 2 of 'Text Modes'"]
+    title = drawn["MKT_PT_title.draw"]
+    assert "stagger_seed" in title.properties  # the random order's seed, shown for the random order only
+    assert "Edited on their own: A (▶ overwrites them)" in " ".join(title.texts)
+    assert drawn["MKT_PT_drive.draw"].texts == ["Playing: sine drivers"]
+
+
+EXPECTED = {"no_object": _expect_no_letter, "title_made": _expect_title, "title_glyph_edited": _expect_glyph, "text": _expect_no_letter, "setup_running": _expect_no_letter,
             "modal": _expect_still, "driven_by_gait": _expect_driven, "baked": _expect_baked,
             "job_running": _expect_running, "job_failed": _expect_failed, "result_recorded": _expect_result,
             "key_deleted": _expect_damaged, "shape_keys_cleared": _expect_damaged}
