@@ -1,9 +1,10 @@
-"""From a text object to a modal curve object: the outline Blender draws, its checks, the curve
-with one shape key per mode, and the stored basis.
+"""From a text object to modal curve objects: the outline of each glyph Blender draws, its
+checks, the curve with one shape key per mode, and the stored basis.
 
 Text objects cannot hold shape keys, so the modes go on a new curve object that copies the
 text's curve settings (fill, extrude, bevel, offset, resolution…), materials and transform. The
-outline is the one Blender itself draws (`to_curve`), so every font works, the built-in one too.
+outline is the one Blender itself draws (`to_curve`), so every font works, the built-in one too,
+and a title's glyphs stand where Blender laid them out.
 """
 import os
 import warnings
@@ -15,11 +16,11 @@ import shapely
 
 from ..modal_core.curve_check import CurveState, basis_problem, curve_record
 from ..modal_core.curve_modes import ModalCurve
+from ..modal_core.errors import TitleError
 from ..modal_core.outline import Outline, fill_rule_like
 from ..modal_core.stored import StoredBasis
 from ..modal_core.timeline import slider_ranges
 from ..modal_core.title import GlyphCluster, glyph_clusters, splines_by_cluster
-from ..modal_core.errors import TitleError
 
 # A Unicode noncharacter: no font maps it, so Blender draws what the font draws for a missing glyph.
 NONCHARACTER = "\uffff"
