@@ -7,6 +7,18 @@ from ..modal_core.presets import MAX_STRENGTH, PRESETS, preset_drive
 from ..modal_core.stored import StoredBasis
 from . import animation
 from .modes import ModalCurveOperator, modal_object
+from .properties import preset_items
+
+
+def fill_preset(obj, preset: str, seed: int, strength: float) -> None:
+    """Stop the letter's drive and fill its settings with the preset (not yet playing)."""
+    letter = obj.modal_letter
+    # Drivers off first, so filling the settings does not rewrite them at every field.
+    animation.stop(obj)
+    joints = StoredBasis.from_record(letter["basis"]).joints()  # parts turn without coming apart
+    drive = preset_drive(preset, letter.modes, a_max=letter.a_max, seed=seed, strength=strength, joints=joints)
+    animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
+    letter.preset, letter.seed, letter.strength = preset, seed, strength
 
 
 class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
@@ -14,7 +26,7 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
     bl_idname = "mkt.apply_preset"
     bl_label = "Apply Preset"
 
-    preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()])
+    preset: EnumProperty(name="Preset", items=preset_items())
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=MAX_STRENGTH,
                             description="How far the preset moves: 1 as designed")
@@ -25,14 +37,7 @@ class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
         return self.execute(context)
 
     def apply(self, context, obj):
-        letter = obj.modal_letter
-        # Drivers off first, so filling the settings does not rewrite them at every field.
-        animation.stop(obj)
-        joints = StoredBasis.from_record(letter["basis"]).joints()  # parts turn without coming apart
-        drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed, strength=self.strength,
-                             joints=joints)
-        animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
-        letter.preset, letter.seed, letter.strength = self.preset, self.seed, self.strength
+        fill_preset(obj, self.preset, self.seed, self.strength)
         animation.write_drivers(obj)
         self.report({'INFO'}, f"{self.preset.title()}: {PRESETS[self.preset]}")
         return {'FINISHED'}

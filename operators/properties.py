@@ -33,8 +33,12 @@ def _empties(self, obj):
     return obj.type == 'EMPTY'
 
 
-def _preset_items():
+def preset_items():
     return [(key, key.title(), text) for key, text in PRESETS.items()]
+
+
+def direction_items():
+    return [(key, key.replace("_", " ").title(), text) for key, text in STAGGER_DIRECTIONS.items()]
 
 
 class MKT_ModeProperties(bpy.types.PropertyGroup):
@@ -83,7 +87,7 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
     a_max: FloatProperty(name="a max", default=A_MAX, min=0.5, max=A_MAX_LIMIT, update=_drive_changed,
                          description="Largest modal coordinate the drive reaches, in px on the 320 px canvas "
                                      "(the drive saturates smoothly towards it)")
-    preset: EnumProperty(name="Preset", items=_preset_items(), description="A motion that needs no model")
+    preset: EnumProperty(name="Preset", items=preset_items(), description="A motion that needs no model")
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
                             description="How far the preset moves: 1 as designed, 0 still, 2 twice as far")
@@ -108,15 +112,14 @@ class MKT_TitleProperties(bpy.types.PropertyGroup):
                             description="The text object the title was computed from")
     collection: PointerProperty(type=bpy.types.Collection, name="Collection",
                                 description="The collection that holds the title's empty and glyphs")
-    preset: EnumProperty(name="Preset", items=_preset_items(), description="A motion that needs no model")
+    preset: EnumProperty(name="Preset", items=preset_items(), description="A motion that needs no model")
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
                             description="How far the preset moves: 1 as designed, 0 still, 2 twice as far")
     stagger: FloatProperty(name="Stagger", default=0.5, min=0.0, soft_max=1.0, max=4.0,
                            description="How far the motion travels through the title: 0 all glyphs in step, "
                                        "1 the wave covers one loop")
-    direction: EnumProperty(name="Direction", items=[(key, key.replace("_", " ").title(), text)
-                                                     for key, text in STAGGER_DIRECTIONS.items()],
+    direction: EnumProperty(name="Direction", items=direction_items(),
                             description="Which way the motion travels through the title")
     stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
     loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480,

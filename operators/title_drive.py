@@ -6,11 +6,11 @@ was; the stagger is each glyph's Offset (`modal_core.title.stagger`).
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty
 
-from ..modal_core.drive import phase_groups
-from ..modal_core.presets import MAX_STRENGTH, PRESETS, preset_drive
-from ..modal_core.stored import StoredBasis
-from ..modal_core.title import STAGGER_DIRECTIONS, stagger_offsets
+from ..modal_core.presets import MAX_STRENGTH
+from ..modal_core.title import stagger_offsets
 from . import animation
+from .drive import fill_preset
+from .properties import direction_items, preset_items
 from .render import frame_letters
 from .title import TITLE_DRIVE, drive_fingerprint, glyphs_of, is_overridden, title_of, title_problem
 
@@ -41,14 +41,13 @@ class MKT_OT_apply_title_preset(TitleOperator, bpy.types.Operator):
     bl_idname = "mkt.apply_title_preset"
     bl_label = "Apply to Title"
 
-    preset: EnumProperty(name="Preset", items=[(key, key.title(), text) for key, text in PRESETS.items()])
+    preset: EnumProperty(name="Preset", items=preset_items())
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=MAX_STRENGTH,
                             description="How far the preset moves: 1 as designed")
     stagger: FloatProperty(name="Stagger", default=0.5, min=0.0, max=4.0,
                            description="0 all glyphs in step, 1 the wave covers one loop")
-    direction: EnumProperty(name="Direction", items=[(key, key.replace("_", " ").title(), text)
-                                                     for key, text in STAGGER_DIRECTIONS.items()])
+    direction: EnumProperty(name="Direction", items=direction_items())
     stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
 
     FIELDS = ("preset", "seed", "strength", "stagger", "direction", "stagger_seed")
@@ -64,13 +63,8 @@ class MKT_OT_apply_title_preset(TitleOperator, bpy.types.Operator):
         overridden = [obj.modal_letter.letter for obj in glyphs if is_overridden(obj)]
         offsets = stagger_offsets(len(glyphs), self.stagger, self.direction, self.stagger_seed)
         for obj, offset in zip(glyphs, offsets):
+            fill_preset(obj, self.preset, self.seed, self.strength)
             letter = obj.modal_letter
-            animation.stop(obj)  # drivers off first, so filling the settings does not rewrite them each time
-            joints = StoredBasis.from_record(letter["basis"]).joints()
-            drive = preset_drive(self.preset, letter.modes, a_max=letter.a_max, seed=self.seed,
-                                 strength=self.strength, joints=joints)
-            animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
-            letter.preset, letter.seed, letter.strength = self.preset, self.seed, self.strength
             letter.loop_frames, letter.start_frame, letter.speed = (settings.loop_frames, settings.start_frame,
                                                                     settings.speed)
             letter.offset = float(offset)
