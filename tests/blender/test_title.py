@@ -10,10 +10,13 @@ import numpy as np
 import pytest
 import shapely
 
+from modal_core.basis import compute_basis
+from modal_core.outline import Outline
 from modal_core.title import stagger_offsets
 from modal_core.timeline import slider_values as predicted_sliders
 from tests.blender import harness
-from tests.blender.predict import control_points, drive_from_settings, evaluated_points, key_units, slider_tolerance
+from tests.blender.predict import (control_points, displacements, drive_from_settings, evaluated_points, key_units,
+                                   slider_tolerance)
 from tests.blender.test_render import _in_any_triangle, render
 
 LIBERATION = "modal_core/fonts/liberation_serif/LiberationSerif-Regular.ttf"
@@ -190,21 +193,22 @@ def _at(bpy, glyph, frame):
     return values
 
 
-def test_evaluated_points_follow_each_glyphs_own_sliders(bpy, waving):
-    _, made = waving
-    bpy.context.scene.frame_set(23)
-    for glyph in (made[0], made[4]):
-        blocks = glyph.data.shape_keys.key_blocks
+def test_evaluated_points_equal_modal_cores_prediction_for_each_glyph(bpy, waving):
+    """modal_core, from Blender's own converted text, solves the glyph (its first occurrence) as
+    Compute Modes did; the curve Blender evaluates is its rest plus those modes at the sliders."""
+    title, made = waving
+    text = title.modal_title.source
+    drawn = drawn_per_character(bpy, text)
+    for glyph, char in ((made[0], 0), (made[1], 1), (made[4], 4)):  # H E O (the L repeat is a copy)
+        own = [(co, left, right) for index, co, left, right in drawn if index == char]
+        basis = compute_basis(Outline.from_bezier_points(own, fill_rule="evenodd"), glyph.modal_letter.letter)
+        moves = displacements(basis, glyph.data)
         rest = control_points(glyph.data)
-        keyed = sum((control_points_of_key(blocks[m.key]) - rest) * blocks[m.key].value
-                    for m in glyph.modal_letter.modes)
-        np.testing.assert_allclose(evaluated_points(glyph, bpy.context.evaluated_depsgraph_get()), rest + keyed,
-                                   atol=2e-5)
-
-
-def control_points_of_key(block):
-    return np.concatenate([np.array([getattr(p, attr)[:] for p in block.data])
-                           for attr in ("co", "handle_left", "handle_right")])
+        for frame in (4, 23, 41):
+            bpy.context.scene.frame_set(frame)
+            alpha = key_units(glyph) * slider_values(glyph)
+            np.testing.assert_allclose(evaluated_points(glyph, bpy.context.evaluated_depsgraph_get()),
+                                       rest + moves @ alpha, atol=2e-5)
 
 
 def test_bake_plays_what_the_drivers_played(bpy, waving):
