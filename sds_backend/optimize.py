@@ -12,7 +12,7 @@ import math
 import numpy as np
 import torch
 
-from modal_core.outline import Outline
+from modal_core.outline import CANVAS_SIZE, Outline
 
 from . import anchors
 from .geometry import harmonic_coefficients, segment_index, split_contours
@@ -53,7 +53,7 @@ class ModalOptimization:
         if s["free_drive"]:  # ablation: one free coefficient per frame and mode
             self.free_table = (torch.randn(s["frames"], n_modes, generator=g) * INITIAL_AMPLITUDE_STD).requires_grad_()
         torch.manual_seed(s["seed"])  # the shape network's initial weights
-        self.shape = ShapeNetwork(float(s["canvas"]))
+        self.shape = ShapeNetwork(CANVAS_SIZE)  # points live on the layout's canvas whatever the raster's size
         lr = s["learning_rates"]
         motion = [{"params": [self.free_table], "name": "amplitude"}] if self.free_table is not None else \
             [{"params": [self.coordinates], "name": "amplitude"}, {"params": [self.phases], "name": "phase"}]
@@ -99,8 +99,10 @@ class ModalOptimization:
         return base[None] + torch.einsum("fm,mqd->fqd", self.coefficients(), self.basis)
 
     def coverage(self, points: torch.Tensor) -> torch.Tensor:
+        """Ink of the frames on a canvas of `settings.canvas` px: the letter's layout (CANVAS_SIZE px)
+        rasterized at that size."""
         size = self.settings["canvas"]
-        return coverage(points[:, self.index], self.topology, size, size)
+        return coverage(points[:, self.index] * (size / CANVAS_SIZE), self.topology, size, size)
 
     # -- one step ----------------------------------------------------------------------------
     def _set_learning_rates(self):

@@ -45,7 +45,7 @@ DEFAULT_SETTINGS = {
     "motion_only_steps": 250,  # sculpting joins at this step
     "seed": 0,
     "frames": 16,
-    "canvas": 320,
+    "canvas": 320,  # the raster's side in px: the layout itself is always on the 320 px canvas
     "harmonics": 3,
     "speed": 1,
     "a_max": 20.7,

@@ -8,7 +8,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from modal_core.metrics.clip import clip_from_dict
-from modal_core.outline import filled, winding_numbers
+from modal_core.outline import CANVAS_SIZE, filled, winding_numbers
 
 from .. import protocol
 from .spec import BatchJob, caption_tag
@@ -19,11 +19,11 @@ SUPERSAMPLE = 2  # ink sampled on a finer grid, then averaged: smooth edges with
 FRAME_MS = 1000 // 12  # the GIF plays 12 frames a second
 
 
-def ink_frames(result: dict, canvas: int) -> list[Image.Image]:
-    """Each frame's ink, the whole canvas scaled into a CELL² greyscale image (black on white)."""
+def ink_frames(result: dict) -> list[Image.Image]:
+    """Each frame's ink, the whole layout canvas scaled into a CELL² greyscale image (black on white)."""
     clip = clip_from_dict(result, "result.json")
     side = CELL * SUPERSAMPLE
-    centres = (np.arange(side) + 0.5) * canvas / side
+    centres = (np.arange(side) + 0.5) * CANVAS_SIZE / side
     xs, ys = np.meshgrid(centres, centres)
     grid = np.column_stack([xs.ravel(), ys.ravel()])
     frames = []
@@ -53,7 +53,7 @@ def write_contact_sheets(out_dir: Path, jobs: list[tuple[BatchJob, dict]]) -> li
     written = []
     by_caption: dict[str, list] = {}
     for job, result in jobs:
-        by_caption.setdefault(job.caption, []).append((job, ink_frames(result, result["settings"]["canvas"])))
+        by_caption.setdefault(job.caption, []).append((job, ink_frames(result)))
     for caption, cells in by_caption.items():
         tag = caption_tag(caption)
         columns = int(np.ceil(np.sqrt(len(cells))))

@@ -30,7 +30,6 @@ from pathlib import Path
 from modal_core.basis import BasisOptions, compute_basis
 from modal_core.errors import ModalCoreError
 from modal_core.glyph import load_glyph
-from modal_core.outline import CANVAS_SIZE
 from modal_core.typefaces import typeface, typeface_bank
 
 from .. import protocol
@@ -163,9 +162,6 @@ def expand(spec: dict, spec_dir: Path) -> list[tuple[BatchJob, dict]]:
         font, family, face_tag = fonts[face]
         try:
             checked = protocol.merge_settings(settings)
-            if checked["canvas"] != CANVAS_SIZE:
-                raise SpecError(f"canvas is {checked['canvas']}, but the letters are laid out on a {CANVAS_SIZE:g} px "
-                                "canvas (modal_core.outline.CANVAS_SIZE); leave canvas out")
             options = BasisOptions(**checked["basis_options"])
             key = (str(font), letter, options)
             if key not in bases:

@@ -254,6 +254,24 @@ def test_the_first_frames_are_the_letter(tmp_path, orthogonal):
     assert 0.5 < rms < 8.0
 
 
+@pytest.mark.parametrize("canvas", [96, 640])
+def test_the_canvas_setting_is_the_rasters_size_of_the_same_layout(tmp_path, canvas):
+    """The job's points are laid out on the 320 px canvas; a smaller or larger canvas rasterizes
+    that same picture at another size (a 96 px canvas once showed a blank corner of it)."""
+    layout = ModalOptimization(make_job(tmp_path / "320", "a letter", "K"), prior=None)
+    sized = ModalOptimization(make_job(tmp_path / str(canvas), "a letter", "K", settings={"canvas": canvas}),
+                              prior=None)
+    with torch.no_grad():
+        ink = layout.coverage(layout.source[None])[0]
+        resized = sized.coverage(sized.source[None])[0]
+    assert resized.shape == (canvas, canvas)
+    # the same picture: the ink's share of the canvas and its centre agree
+    assert float(resized.mean()) == pytest.approx(float(ink.mean()), rel=0.03)
+    rows = torch.arange(canvas, dtype=torch.float32) + 0.5
+    centre = (resized.sum(1) @ rows / resized.sum()) / canvas
+    assert float(centre) == pytest.approx(float((ink.sum(1) @ (torch.arange(320.) + 0.5)) / ink.sum() / 320), abs=0.01)
+
+
 def test_links_planted_in_a_job_folder_are_replaced_never_written_through(tiny_pipeline, tmp_path):
     """Links at the events, checkpoint and result files (and their temporaries) that lead out of
     the folder: the job runs, every one becomes a file of the folder's own, the outside is untouched;

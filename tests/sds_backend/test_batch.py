@@ -345,7 +345,6 @@ def one_job(tiny_pipeline, tmp_path) -> Path:
     (("[variants.full]", "[variants.full]\nstepz = 3"), "variants.full (with settings): unknown setting 'stepz'; "
                                                        "settings holds a_max, basis_options"),
     (("frames = 8", "frames = 8\nseed = 1"), "settings sets 'seed', which the spec's seed list gives every job"),
-    (("frames = 8", "frames = 8\ncanvas = 64"), "canvas is 64, but the letters are laid out on a 320 px canvas"),
     (('characters = "K"', 'characters = "K"\nfonts = []'), "unknown spec key 'fonts'"),
 ])
 def test_a_bad_spec_says_what_is_wrong_and_writes_nothing(tiny_pipeline, tmp_path, capsys, edit, message):
