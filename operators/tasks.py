@@ -476,6 +476,7 @@ def tick() -> float | None:
             changed |= title.update()
         except Exception as exc:
             traceback.print_exc()
+            title.cancel()  # its glyphs stop too: their results would wait for nothing
             title.status, title.message = FAILED, f"Internal error ({type(exc).__name__}: {exc}); see the console"
             changed = True
     if not _running() and any(job.status == QUEUED for job in JOBS.values()):

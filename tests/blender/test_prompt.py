@@ -83,11 +83,11 @@ def backend_outlines_in_object_units(result):
     return frames, transform.scale
 
 
-def assert_plays_the_backends_frames(bpy, obj, job_dir):
+def assert_plays_the_backends_frames(bpy, obj, job_dir, loop_frames=16):
     result = json.loads((Path(job_dir) / protocol.RESULT_FILE).read_text())
     letter = obj.modal_letter
     frames, scale = backend_outlines_in_object_units(result)
-    assert letter.loop_frames == len(frames) == 16
+    assert letter.loop_frames == len(frames) == loop_frames
     tolerance = 1e-4 * result["settings"]["canvas"] / scale  # 1e-4 of the canvas, in object units
     for i, expected in enumerate(frames):
         bpy.context.scene.frame_set(letter.start_frame + i)

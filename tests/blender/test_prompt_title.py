@@ -11,10 +11,12 @@ import pytest
 from sds_backend import protocol
 from tests.blender import harness
 from tests.blender.harness import run_until
-from tests.blender.test_prompt import CAPTION, STEPS, assert_plays_the_backends_frames, drawn, scene_state
+from tests.blender.test_prompt import CAPTION, assert_plays_the_backends_frames, drawn, scene_state
 from tests.blender.test_prompt import prefs, tasks  # noqa: F401  (fixtures)
 
 BODY = "KBA"
+STEPS = 4  # enough to cancel a glyph mid-run; few, as three glyphs run one after another
+FRAMES = 4  # the model sees 4 frames over the loop (fewer to render: a step takes a third less time)
 
 
 @pytest.fixture
@@ -30,7 +32,7 @@ def modal_title(bpy, extension, body=BODY):
     glyphs = extension.operators.title.glyphs_of(title)
     assert title.modal_title.is_title and [g.modal_letter.letter for g in glyphs] == list(body)
     for glyph in glyphs:
-        glyph.modal_letter.loop_frames = 16  # the backend's 16 frames are then the loop's every frame
+        glyph.modal_letter.loop_frames = FRAMES  # the backend's frames are then the loop's every frame
     return title, glyphs
 
 
@@ -55,67 +57,49 @@ def ticked_until(tasks, run, done) -> list[float]:
 def assert_every_glyph_plays_its_own_result(bpy, tasks, glyphs, run, seed):
     for i, (glyph, job) in enumerate(zip(glyphs, run.jobs)):
         assert job.uid == glyph.session_uid and job.status == tasks.DONE
-        result = assert_plays_the_backends_frames(bpy, glyph, job.job_dir)
+        result = assert_plays_the_backends_frames(bpy, glyph, job.job_dir, loop_frames=FRAMES)
         record = glyph.modal_letter.prompt
         assert (record.caption, record.seed, record.steps) == (CAPTION, seed + i, STEPS)
         assert result["settings"]["seed"] == seed + i  # each glyph moves in its own way
     assert len({job.job_dir.parent for job in run.jobs}) == 1  # one folder for the title, one inside per glyph
 
 
-def test_title_comes_back_whole_with_one_progress_bar_and_one_undo_step(bpy, extension, prefs, titles):
+def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_one_undo_step(
+        bpy, extension, prefs, titles):
+    # one run for both must-shows: three glyphs run one after another, and this machine is slow
     tasks = titles
     title, glyphs = modal_title(bpy, extension)
     bpy.ops.ed.undo_push(message="before")
     before = [scene_state(g) for g in glyphs]
+    panel = extension.panels.title_prompt.MKT_PT_title_prompt
+    assert drawn(panel.draw, bpy.context)[0] == ["mkt.animate_title_from_prompt"]
 
     bpy.context.view_layer.objects.active = glyphs[1]  # a glyph stands for its title too
-    assert bpy.ops.mkt.animate_title_from_prompt(caption=CAPTION, steps=STEPS, seed=3, wait=False) == {'FINISHED'}
+    assert bpy.ops.mkt.animate_title_from_prompt(caption=CAPTION, steps=STEPS, seed=3, frames=FRAMES,
+                                                 wait=False) == {'FINISHED'}
     run = tasks.title_job_of(title)
+    first, second, third = run.jobs
+    assert [job.uid for job in run.jobs] == [g.session_uid for g in glyphs]
     assert [job.status for job in run.jobs] == [tasks.STARTING, tasks.QUEUED, tasks.QUEUED]  # one at a time
     assert not bpy.ops.mkt.animate_title_from_prompt.poll() and not bpy.ops.mkt.animate_from_prompt.poll()
     assert run.progress_text == "Glyph 1 of 3 ('K'): starting the backend and loading the model"
 
-    fractions = ticked_until(tasks, run, lambda: run.jobs[0].status == tasks.DONE)
+    fractions = ticked_until(tasks, run, lambda: first.status == tasks.DONE)
     assert [scene_state(g) for g in glyphs] == before  # the first glyph's result waits for the others
-    fractions += ticked_until(tasks, run, lambda: run.jobs[1].step >= 2)
+    fractions += ticked_until(tasks, run, lambda: second.step >= 2)
     bars = drawn(extension.panels.status.draw, bpy.context)[1]
-    assert len(bars) == 1 and bars[0].startswith(f"{title.name}: Glyph 2 of 3 ('B'): step ")
+    assert len(bars) == 1 and bars[0].startswith(f"{title.name}: Glyph 2 of 3 ('B'): step ")  # one bar
     assert bars[0].endswith(" s left") and 1 / 3 < run.fraction < 2 / 3
-    fractions += ticked_until(tasks, run, lambda: not run.live)
-
-    assert run.status == tasks.DONE, run.message
-    assert fractions == sorted(fractions) and fractions[0] == 0.0 and run.fraction == 1.0
-    assert len(set(fractions)) > 3 * STEPS // 2  # it rose step by step, not glyph by glyph
-    assert_every_glyph_plays_its_own_result(bpy, tasks, glyphs, run, seed=3)
-    assert all(started_events(job) == [False] for job in run.jobs)
-    assert drawn(extension.panels.status.draw, bpy.context) == ([], [])
-
-    bpy.ops.ed.undo()  # one step takes every glyph back
-    assert [scene_state(bpy.data.objects[job.name]) for job in run.jobs] == before
-
-
-def test_cancel_mid_title_changes_nothing_and_resume_keeps_the_glyphs_done(bpy, extension, prefs, titles):
-    tasks = titles
-    title, glyphs = modal_title(bpy, extension)
-    before = [scene_state(g) for g in glyphs]
-    panel = extension.panels.title_prompt.MKT_PT_title_prompt
-    assert drawn(panel.draw, bpy.context)[0] == ["mkt.animate_title_from_prompt"]
-
-    assert bpy.ops.mkt.animate_title_from_prompt(caption=CAPTION, steps=STEPS, seed=3, wait=False) == {'FINISHED'}
-    run = tasks.title_job_of(title)
-    first, second, third = run.jobs
-    run_until(tasks, lambda: first.status == tasks.DONE and second.step >= 2, timeout=240.0)
     assert drawn(panel.draw, bpy.context)[0] == ["mkt.cancel_title_prompt"]
     assert bpy.ops.mkt.cancel_title_prompt() == {'FINISHED'}
-    run_until(tasks, lambda: not run.live)
+    fractions += ticked_until(tasks, run, lambda: not run.live)
 
     assert run.status == tasks.CANCELLED and run.resumable, run.message
     assert f"glyph 2 of 3 ('B'), step {second.cancelled_step}" in run.message
     assert [job.status for job in run.jobs] == [tasks.DONE, tasks.CANCELLED, tasks.CANCELLED]
     assert third.process is None  # never started
-    assert [scene_state(g) for g in glyphs] == before  # the finished first glyph was not applied
+    assert [scene_state(g) for g in glyphs] == before  # the finished first glyph was not applied either
     assert drawn(panel.draw, bpy.context)[0] == ["mkt.animate_title_from_prompt", "mkt.resume_title_prompt"]
-    bpy.context.view_layer.objects.active = glyphs[1]
     assert not bpy.ops.mkt.resume_prompt.poll()  # the glyph's job is the title's: it resumes with the title
     result_file = first.job_dir / protocol.RESULT_FILE
     written = result_file.stat().st_mtime_ns
@@ -123,15 +107,25 @@ def test_cancel_mid_title_changes_nothing_and_resume_keeps_the_glyphs_done(bpy, 
     assert bpy.ops.mkt.resume_title_prompt(wait=False) == {'FINISHED'}
     resumed = tasks.title_job_of(title)
     assert resumed is not run and resumed.jobs[0] is first  # kept, not rerun
-    assert [job.resume for job in resumed.jobs[1:]] == [True, False]
+    assert [job.resume for job in resumed.jobs[1:]] == [True, False]  # from its checkpoint; from the start
     assert [job.job_dir for job in resumed.jobs] == [job.job_dir for job in run.jobs]
-    fractions = ticked_until(tasks, resumed, lambda: not resumed.live)
+    fractions += ticked_until(tasks, resumed, lambda: not resumed.live)
 
     assert resumed.status == tasks.DONE, resumed.message
-    assert fractions == sorted(fractions) and fractions[0] >= 1 / 3  # it continued, from the checkpoint
+    assert fractions == sorted(fractions) and fractions[0] == 0.0 and resumed.fraction == 1.0  # one bar, 0 to 1
+    assert len(set(fractions)) > 3 * STEPS // 2  # step by step, not glyph by glyph
     assert_every_glyph_plays_its_own_result(bpy, tasks, glyphs, resumed, seed=3)
     assert [started_events(job) for job in resumed.jobs] == [[False], [False, True], [False]]
     assert result_file.stat().st_mtime_ns == written
+    assert drawn(extension.panels.status.draw, bpy.context) == ([], [])
+
+    bpy.context.scene.frame_set(1)  # the sliders' driven values at one frame, before and after
+    after = [scene_state(g) for g in glyphs]
+    bpy.ops.ed.undo()  # one step takes every glyph back...
+    assert [scene_state(bpy.data.objects[job.name]) for job in run.jobs] == before
+    bpy.ops.ed.redo()  # ...and it is the results' own step
+    bpy.context.scene.frame_set(1)
+    assert [scene_state(bpy.data.objects[job.name]) for job in run.jobs] == after != before
 
 
 def test_a_glyph_that_fails_fails_the_title_by_name_and_nothing_is_applied(bpy, extension, prefs, titles, tmp_path):
@@ -139,11 +133,11 @@ def test_a_glyph_that_fails_fails_the_title_by_name_and_nothing_is_applied(bpy, 
     prefs.model = str(tmp_path / "models" / "text-to-video-ms-1.7b")
     title, glyphs = modal_title(bpy, extension)
     before = [scene_state(g) for g in glyphs]
-    assert bpy.ops.mkt.animate_title_from_prompt(caption=CAPTION, steps=STEPS, wait=False) == {'FINISHED'}
+    assert bpy.app.background  # no timers: the operator blocks until the title's run ends, and says how
+    with pytest.raises(RuntimeError, match=r"Glyph 1 of 3 \('K'\) failed: .*not found or not a diffusers"):
+        bpy.ops.mkt.animate_title_from_prompt(caption=CAPTION, steps=STEPS)
     run = tasks.title_job_of(title)
-    run_until(tasks, lambda: not run.live)
     assert run.status == tasks.FAILED and run.resumable
-    assert run.message.startswith("Glyph 1 of 3 ('K') failed: ") and "not found or not a diffusers" in run.message
     assert [job.status for job in run.jobs] == [tasks.FAILED, tasks.CANCELLED, tasks.CANCELLED]  # the queue moved on
     assert [scene_state(g) for g in glyphs] == before
     assert not any(job.live for job in tasks.JOBS.values()) and tasks.tick() is None  # the timer stops
