@@ -11,6 +11,7 @@ from scipy.optimize import linprog
 
 from .drive import A_MAX, HARMONICS, Drive, phase_groups
 from .joints import Joints
+from .metrics.smoothness import RATE_STEP
 
 PRESETS = {
     "sway": "Every part tilts together and the letter bends, like a reed in the wind",
@@ -24,6 +25,8 @@ GAIT_SCALE = {"rigid": 0.06, "whole": 0.1, "local": 0.08}  # peak share per laye
 # The issue's bar is 0.2; the rates' linear reading of a whole drive comes within a few % of the
 # drawn curve's
 WIDTH_BUDGET = float(__import__("os").environ.get("WB", "0.15"))
+MAX_BOOST = float(__import__("os").environ.get("MB", "1.5"))
+BOOST_WORTH = float(__import__("os").environ.get("BW", "0.5"))
 BUDGET_TIMES = 32  # loop times the budget is checked at (the report's clips have 16 frames)
 MAX_STRENGTH = 4.0  # the largest preset peak (0.2 of a_max) stays below a_max at this strength
 
@@ -39,8 +42,9 @@ def keep_strokes(drive: Drive, modes, rates: np.ndarray) -> Drive:
     """`drive` with the modes that would change some stroke's width by more than WIDTH_BUDGET
     played smaller, each by its own factor in [0, 1], giving up as little motion as it can.
 
-    `rates` (P, n_modes) are each stroke's width change per px of α (`stroke_width_rates`); the
-    change a drive makes is read as Σ_m rates_pm α_m(t) over the loop, and the factors are the
+    `rates` (2, P, n_modes) are each stroke's width change per px of α, for α > 0 and α < 0
+    (`stroke_width_rates`); the change a drive makes is read as Σ_m rates_pm α_m(t) over the loop,
+    with the rate of α_m(t)'s sign (a factor keeps the sign), and the factors are the
     linear program that keeps it within the budget at every stroke and time while keeping the
     most motion (each mode's RMS α times its factor). The rigid modes share one factor: the joints'
     constraint is linear, so the rigid motion scaled keeps every joint together still."""
@@ -48,15 +52,23 @@ def keep_strokes(drive: Drive, modes, rates: np.ndarray) -> Drive:
     rigid = np.array([m.layer == "rigid" for m in modes])
     moving = np.abs(drive.amplitudes).sum(axis=1) > 0
     groups = [g for g in [np.flatnonzero(rigid & moving)] + [[m] for m in np.flatnonzero(~rigid & moving)] if len(g)]
-    change = np.stack([alpha[:, g] @ rates[:, g].T for g in groups], axis=-1).reshape(-1, len(groups))
+    per_mode = np.where((alpha > 0)[:, None, :], rates[0][None], rates[1][None]) * alpha[:, None, :]  # (T, P, n)
+    change = np.stack([per_mode[..., g].sum(axis=-1) for g in groups], axis=-1).reshape(-1, len(groups))
     if not groups or np.abs(change.sum(axis=1)).max() <= WIDTH_BUDGET:
         return drive
-    change = change[np.abs(change).sum(axis=1) > WIDTH_BUDGET]  # no factors in [0, 1] can break the others
+    change = change[np.abs(change).sum(axis=1) * MAX_BOOST > WIDTH_BUDGET]  # no factors can break the others
     size = np.array([np.sqrt((alpha[:, g] ** 2).mean(axis=0).sum()) for g in groups])
-    fit = linprog(-size, A_ub=np.vstack([change, -change]), b_ub=np.full(2 * len(change), WIDTH_BUDGET),
-                  bounds=[(0.0, 1.0)] * len(groups), method="highs")
+    # each factor is u + v, u in [0, 1] and v in [0, MAX_BOOST - 1]; v earns less, so the
+    # designed motion comes back before any mode plays larger than designed
+    # and no mode plays beyond the α its rates were read over, unless designed to
+    peak = np.array([np.abs(alpha[:, g]).max() for g in groups])
+    boost = np.clip(RATE_STEP / peak, 1.0, MAX_BOOST) - 1.0
+    both = np.hstack([change, change])
+    fit = linprog(-np.r_[size, BOOST_WORTH * size], A_ub=np.vstack([both, -both, np.r_[size, size]]),
+                  b_ub=np.r_[np.full(2 * len(change), WIDTH_BUDGET), size.sum()],
+                  bounds=[(0.0, 1.0)] * len(groups) + [(0.0, b) for b in boost], method="highs")
     factor = np.ones(len(modes))
-    for g, f in zip(groups, fit.x if fit.status == 0 else np.zeros(len(groups))):
+    for g, f in zip(groups, fit.x[:len(groups)] + fit.x[len(groups):] if fit.status == 0 else np.zeros(len(groups))):
         factor[g] = f
     return Drive(drive.amplitudes * factor[:, None], drive.phases, drive.phase_group, a_max=drive.a_max)
 

@@ -3,7 +3,8 @@
 Blender keeps custom (ID) properties in the file: flat numeric arrays, strings, lists of strings
 and nested dicts of those. `StoredBasis.to_record` writes exactly that; `from_record` reads it
 back without the solver, so a saved file carries its modes (mesh, fields, part weights, the
-canvas transform, every mode's name and kind) and the part of every curve point.
+canvas transform, every mode's name and kind), the part of every curve point, and how far each
+mode changes each stroke's width on the curve as drawn (what the presets' budget reads).
 """
 from __future__ import annotations
 
@@ -12,8 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .basis import ModalBasis, ModeInfo
+from .curve_modes import ModalCurve, modal_curve
 from .joints import Joints, find_joints
-from .outline import CanvasTransform
+from .metrics.smoothness import stroke_width_rates
+from .outline import CanvasTransform, Outline
 from .parts import PART_COLOURS
 
 RECORD_VERSION = 2  # 2: the solved modes, per-mode key units and the optimizer's amplitude map
@@ -32,14 +35,22 @@ class StoredBasis:
     point_parts: np.ndarray  # (K,) part index of every curve control point, in spline order
     key_units: np.ndarray  # (n_modes,) px of α that each mode's shape key holds (its slider at 1)
     amplitude_map: np.ndarray  # (n_modes, n_modes) the optimizer's orthogonal coordinates (ModalBasis)
+    # (2, P, n_modes) `stroke_width_rates` of the curve; None in a record written before them (no budget)
+    stroke_rates: np.ndarray | None = None
 
     @classmethod
-    def from_basis(cls, basis: ModalBasis, points: np.ndarray, key_units: np.ndarray) -> "StoredBasis":
-        """`points`: the curve's control points (source units), labelled with their part."""
+    def from_basis(cls, basis: ModalBasis, points: np.ndarray, key_units: np.ndarray,
+                   curve: ModalCurve | None = None) -> "StoredBasis":
+        """`points`: the curve's control points (source units), labelled with their part; `curve`:
+        the basis's `ModalCurve` if at hand (else it is built again, about 50-250 ms)."""
         labels = basis.partition.label_points(basis.transform.to_canvas(np.asarray(points, float)))
+        if curve is None:
+            t = basis.transform
+            source = Outline([t.from_canvas(c) for c in basis.outline.contours], basis.outline.fill_rule)
+            curve = modal_curve(source, basis.letter, basis=basis)
         return cls(basis.letter or "", basis.transform, basis.mesh.vertices, basis.mesh.triangles, basis.fields,
                    basis.partition.blend, list(basis.partition.names), list(basis.modes), labels,
-                   np.asarray(key_units, float), basis.amplitude_map())
+                   np.asarray(key_units, float), basis.amplitude_map(), stroke_width_rates(curve))
 
     def to_record(self) -> dict:
         t = self.transform
@@ -61,6 +72,7 @@ class StoredBasis:
             "retained": np.array([m.retained for m in self.modes], float),
             "key_units": np.ascontiguousarray(self.key_units, float),
             "amplitude_map": np.ascontiguousarray(self.amplitude_map, float).ravel(),
+            **({} if self.stroke_rates is None else {"stroke_rates": np.ascontiguousarray(self.stroke_rates, float).ravel()}),
         }
 
     def joints(self) -> Joints:
@@ -90,7 +102,8 @@ class StoredBasis:
                    np.asarray(record["weights"], float).reshape(-1, len(vertices)),
                    [str(n) for n in record["part_names"]], modes, np.asarray(record["point_parts"], np.int64),
                    np.asarray(record["key_units"], float),
-                   np.asarray(record["amplitude_map"], float).reshape(len(modes), len(modes)))
+                   np.asarray(record["amplitude_map"], float).reshape(len(modes), len(modes)),
+                   np.asarray(record["stroke_rates"], float).reshape(2, -1, len(modes)) if "stroke_rates" in record else None)
 
     def sliders_to_alpha(self, values) -> np.ndarray:
         """α (px) of every mode from its shape key's slider value."""

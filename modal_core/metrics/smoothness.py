@@ -47,7 +47,7 @@ MAX_STROKE = 0.4  # of the glyph height: wider pairs span a counter, not a strok
 STROKE_SPREAD = 1.5  # pairs wider than this many times the median pair are not across a stroke
 SIDE_REACH = 1.0  # rest widths along the opposite side that a stroke's width is read over (shear up to 45°)
 RATE_SPACING = 1.0  # px between the samples `stroke_width_rates` reads (its pairs are PAIR_SPACING apart, as here)
-RATE_STEP = 3.0  # px of α: about the largest α a preset plays on a mode
+RATE_STEP = float(__import__("os").environ.get("RS", "3"))  # px of α: about the largest α a preset plays on a mode
 
 
 @dataclass(frozen=True)
@@ -285,20 +285,22 @@ def stroke_widths(points: np.ndarray, pairs: np.ndarray, sides: np.ndarray) -> n
 
 
 def stroke_width_rates(curve) -> np.ndarray:
-    """(P, n_modes): per stroke pair of a `ModalCurve` as Blender draws it (the pairs and widths
-    this report reads), its width change as a share of its rest width per px of each mode's α.
-    A secant over RATE_STEP px, a preset's reach, not the slope at rest: where parts turn about a
-    hinge a stroke's width changes faster than linearly."""
+    """(2, P, n_modes): per stroke pair of a `ModalCurve` as Blender draws it (the pairs and widths
+    this report reads), its width change as a share of its rest width per px of each mode's α,
+    for α > 0 and for α < 0. Secants over ±RATE_STEP px, a preset's reach, not the slope at rest:
+    where parts turn about a hinge, or a stroke's foot slides along the opposite side, the width
+    changes faster than linearly, and not alike both ways."""
     to_canvas, fill_rule = curve.basis.transform.to_canvas, curve.outline.fill_rule
     counts = [segment_samples(to_canvas(c), RATE_SPACING) for c in curve.outline.contours]
     n = curve.basis.n_modes
     frames = [Outline.from_bezier_points(curve.control_points(a), fill_rule)
-              for a in np.vstack([np.zeros(n), RATE_STEP * np.eye(n)])]
+              for a in np.vstack([np.zeros(n), RATE_STEP * np.eye(n), -RATE_STEP * np.eye(n)])]
     samples = np.concatenate([np.stack([to_canvas(sample_contour(f.contours[k], c)) for f in frames])
                               for k, c in enumerate(counts)], axis=1)
     rest = np.split(samples[0], np.cumsum([c.sum() for c in counts])[:-1])
     pairs, sides, widths = read_strokes(rest, sample_corners(curve.outline, counts), fill_rule)
-    return np.nan_to_num((stroke_widths(samples[1:], pairs, sides) / widths[None] - 1) / RATE_STEP).T
+    change = np.nan_to_num(stroke_widths(samples[1:], pairs, sides) / widths[None] - 1).reshape(2, n, -1)
+    return np.swapaxes(change, 1, 2) / np.array([RATE_STEP, -RATE_STEP])[:, None, None]
 
 
 def _ink(contours, fill_rule):

@@ -1,8 +1,15 @@
+import warnings
+
 import numpy as np
 import pytest
 
+from modal_core.curve_modes import modal_curve
 from modal_core.drive import A_MAX, phase_groups
-from modal_core.presets import PRESETS, amplitude_for_peak, preset_drive
+from modal_core.glyph import load_glyph
+from modal_core.metrics.smoothness import smoothness, stroke_width_rates
+from modal_core.presets import MAX_BOOST, PRESETS, amplitude_for_peak, preset_drive
+from modal_core.stored import StoredBasis
+from modal_core.typefaces import default_font
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -54,3 +61,54 @@ def test_gait_is_seeded(k_basis):
 def test_unknown_preset_names_the_choices(k_basis):
     with pytest.raises(ValueError, match="sway"):
         preset_drive("dance", k_basis.modes)
+
+
+@pytest.fixture(scope="module")
+def a_curve():
+    """DejaVu Sans A: breathe thickens a leg where the crossbar meets it by over 20 % unbudgeted."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return modal_curve(load_glyph(default_font(), "A"), "A")
+
+
+def _widest_change(curve, drive):
+    return smoothness(curve.drawn_rest(), curve.drawn(drive.coefficients(drive.loop_times()))).stroke_width_change
+
+
+def test_the_stroke_budget_keeps_every_width_and_gives_back_the_motion(a_curve):
+    basis = a_curve.basis
+    joints, rates = basis.joints(), stroke_width_rates(a_curve)
+    free = preset_drive("breathe", basis.modes, joints=joints)
+    kept = preset_drive("breathe", basis.modes, joints=joints, strokes=rates)
+    assert _widest_change(a_curve, free) > 0.2 >= _widest_change(a_curve, kept)
+    factor = np.linalg.norm(kept.amplitudes, axis=1) / np.maximum(np.linalg.norm(free.amplitudes, axis=1), 1e-300)
+    moving = np.abs(free.amplitudes).sum(axis=1) > 0
+    assert factor[moving].min() < 0.9  # an offending mode plays smaller,
+    assert factor[moving].max() > 1.1 and factor.max() <= MAX_BOOST + 1e-9  # one that strains little larger,
+    # and the drive moves as much as before, no more
+    size = [np.sqrt((d.coefficients(d.loop_times(64)) ** 2).mean(axis=0).sum()) for d in (free, kept)]
+    assert 0.9 * size[0] < size[1] <= size[0] * (1 + 1e-6)
+    np.testing.assert_array_equal(kept.phases, free.phases)
+
+
+def test_the_budget_scales_the_rigid_modes_together_and_leaves_a_drive_within_it_alone(a_curve):
+    basis = a_curve.basis
+    joints, rates = basis.joints(), stroke_width_rates(a_curve)
+    rigid = np.array([m.layer == "rigid" for m in basis.modes])
+    for name in PRESETS:
+        free = preset_drive(name, basis.modes, joints=joints)
+        kept = preset_drive(name, basis.modes, joints=joints, strokes=rates)
+        moved = np.abs(free.amplitudes[rigid]) > 0
+        ratio = kept.amplitudes[rigid][moved] / free.amplitudes[rigid][moved]
+        np.testing.assert_allclose(ratio, ratio[0] if len(ratio) else 1.0, rtol=1e-9)  # joints stay together
+    calm = preset_drive("sway", basis.modes, joints=joints, strength=0.2)
+    np.testing.assert_array_equal(preset_drive("sway", basis.modes, joints=joints, strength=0.2, strokes=rates).amplitudes,
+                                  calm.amplitudes)
+
+
+def test_a_stored_basis_keeps_the_rates_blender_plays(a_curve):
+    basis = a_curve.basis
+    record = StoredBasis.from_basis(basis, np.zeros((0, 2)), a_curve.key_units).to_record()
+    np.testing.assert_allclose(StoredBasis.from_record(record).stroke_rates, stroke_width_rates(a_curve), atol=1e-12)
+    del record["stroke_rates"]  # a record written before the rates: presets play without the budget
+    assert StoredBasis.from_record(record).stroke_rates is None

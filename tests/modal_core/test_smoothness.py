@@ -4,7 +4,7 @@ import pytest
 
 from modal_core.curve_modes import modal_curve
 from modal_core.glyph import load_glyph
-from modal_core.metrics.smoothness import DrawnRest, smoothness
+from modal_core.metrics.smoothness import RATE_STEP, DrawnRest, smoothness, stroke_width_rates
 from modal_core.typefaces import default_font
 
 
@@ -135,3 +135,21 @@ def test_a_stroke_sheared_along_itself_keeps_its_width_and_a_pinch_does_not():
         squeeze = 1 - 0.3 * np.exp(-0.5 * ((c[:, 1] - 75) / 20) ** 2)
         return np.column_stack([10 + (c[:, 0] - 10) * squeeze, c[:, 1]])
     assert abs(smoothness(bar, _apply(bar, waist)).stroke_width_change - 0.3) < 0.02
+
+
+def test_stroke_width_rates_read_the_widths_the_report_reads(k_basis):
+    """A mode alone at ±RATE_STEP: the rates times α are the widest change the report measures on
+    the curve as drawn (read at 1 px samples instead of 0.5 px: within a few % of the width)."""
+    curve = modal_curve(load_glyph(default_font(), "K"), "K", basis=k_basis)
+    rest = curve.drawn_rest()
+    rates = stroke_width_rates(curve)
+    assert rates.shape[0] == 2 and rates.shape[2] == k_basis.n_modes
+    for m in range(k_basis.n_modes):
+        for sign, side in ((1, 0), (-1, 1)):
+            alpha = np.zeros(k_basis.n_modes)
+            alpha[m] = sign * RATE_STEP
+            measured = smoothness(rest, curve.drawn([alpha, alpha])).stroke_width_change
+            assert RATE_STEP * np.abs(rates[side][:, m]).max() == pytest.approx(measured, abs=0.03)
+    # the bends change some stroke's width, and a part turning about its pivot hardly any
+    names = k_basis.mode_names
+    assert np.abs(rates[:, :, names.index("whole.bend")]).max() > 3 * np.abs(rates[:, :, names.index("stem.move_x")]).max()
