@@ -22,7 +22,7 @@ FETCH := $(PY) -m pip download --quiet --only-binary=:all: --no-deps --dest whee
 COMPILED_PINS = $(shell grep -E '^(scipy|shapely|triangle)==' requirements-core.txt)
 PURE_PINS = $(shell grep -E '^(fonttools|threadpoolctl)==' requirements-core.txt)
 
-.PHONY: demo test test-blender bench gpu-check extension clean players
+.PHONY: demo test test-core test-blenders test-blender bench gpu-check extension clean players
 
 $(VENV)/.installed: $(REQUIREMENTS)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -65,9 +65,17 @@ demo: extension
 	@echo "      out/K_modes.png every mode of K at slider +-1, out/parts_dejavu_sans.png the parts of A-Z"
 	@echo "      out/parts_lowercase.png and out/parts_digits.png the parts of a-z and 0-9 (DejaVu Sans)"
 
+# Two lanes at once, one per core (each is mostly one busy process): modal_core and the backend,
+# then numpy 2; the Blender tests on 4.5, then on 5.0. Each lane's output is printed whole when it ends.
 test: $(VENV)/.installed $(VENV)/.cluster $(NUMPY2_VENV)/.installed players
-	$(PY) -m pytest tests -q
+	$(MAKE) --no-print-directory -j2 --output-sync=target test-core test-blenders
+
+test-core: $(VENV)/.installed $(VENV)/.cluster $(NUMPY2_VENV)/.installed players
+	$(PY) -m pytest tests/modal_core tests/sds_backend -q
 	$(NUMPY2_VENV)/bin/python -m pytest -q $(NUMPY2_TESTS)
+
+test-blenders: $(VENV)/.installed $(VENV)/.cluster players
+	$(PY) -m pytest tests/blender -q
 	$(if $(filter 4.5,$(BLENDER)),$(MAKE) --no-print-directory test-blender BLENDER=5.0)
 
 # Ray (the batch tests' local cluster, and Blender's Animate from Prompt on one): in each Blender's venv.

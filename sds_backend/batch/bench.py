@@ -60,7 +60,8 @@ def main(argv=None) -> int:
                   for d in sorted(out.iterdir()) if d.is_dir()]
         per_job = sum(direct) / len(direct)
         start = time.perf_counter()
-        context = ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+        context = ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level="ERROR",
+                           log_to_driver=False)  # its own cluster, never one `ray start` left running
         cluster_start = time.perf_counter() - start
         address = context.address_info["gcs_address"]
         rows = []

@@ -105,8 +105,10 @@ def is_free(job_dir: Path) -> bool:
 
 @pytest.fixture(scope="module")
 def ray_address():
-    """One local Ray cluster for the module (it takes seconds to start on 2 cores), owned by this process."""
-    context = ray.init(num_cpus=2, include_dashboard=False, object_store_memory=80 * 1024 ** 2,
+    """One local Ray cluster for the module (it takes seconds to start on 2 cores), owned by this process:
+    a new one ("local") even where `ray start` runs another (the Blender tests' head, in make test's
+    other lane), which ray.init would otherwise join."""
+    context = ray.init(address="local", num_cpus=2, include_dashboard=False, object_store_memory=80 * 1024 ** 2,
                        logging_level="ERROR", log_to_driver=False)
     yield context.address_info["gcs_address"]
     ray.shutdown()
