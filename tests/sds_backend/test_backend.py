@@ -18,7 +18,8 @@ from sds_backend.optimize import ModalOptimization
 from sds_backend.runner import EXIT_BAD_JOB, EXIT_CANCELLED, EXIT_DONE, load_checkpoint, run_job, target_frames
 
 ROOT = Path(__file__).resolve().parents[2]
-QUICK = {"steps": 20, "motion_only_steps": 10, "preview_every": 10, "checkpoint_every": 5,
+# 8 frames: every backend path at half the work per step of the model's 16
+QUICK = {"steps": 20, "motion_only_steps": 10, "preview_every": 10, "checkpoint_every": 5, "frames": 8,
          "learning_rates": {"motion_warmup": 5, "shape_warmup": 5}}
 
 
@@ -214,7 +215,7 @@ def test_free_per_frame_drive_ablation_runs(tiny_pipeline, tmp_path):
     assert run(tmp_path)[0] == EXIT_DONE
     result = protocol.read_result(tmp_path, job)
     table = np.asarray(result["free_table"])
-    assert table.shape == (16, 11)
+    assert table.shape == (QUICK["frames"], 11)
     base = np.array([p for c in result["base_outline"] for p in c])
     frames = np.array([[p for c in f for p in c] for f in result["frames"]])
     np.testing.assert_allclose(frames, base + np.einsum("fm,mqd->fqd", table, job["basis"]["displacements"]),

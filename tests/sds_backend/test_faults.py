@@ -15,7 +15,7 @@ from sds_backend import protocol, runner
 from sds_backend.jobs import make_job
 from sds_backend.optimize import ModalOptimization
 from sds_backend.runner import EXIT_BAD_JOB, EXIT_CANCELLED, EXIT_DONE, EXIT_FAILED
-from tests.sds_backend.test_backend import ROOT, run, tiny_settings
+from tests.sds_backend.test_backend import QUICK, ROOT, run, tiny_settings
 
 ENV = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
 
@@ -169,7 +169,7 @@ def test_out_of_cpu_memory_says_what_to_lower(tiny_pipeline, tmp_path, monkeypat
     code, events = run(tmp_path)
     assert code == EXIT_FAILED and events[-1]["kind"] == "OutOfMemory" and events[-1]["step"] == 7
     message = events[-1]["message"]
-    assert "out of memory (RAM) at step 7" in message and "lower frames per loop (now 16)" in message
+    assert "out of memory (RAM) at step 7" in message and f"lower frames per loop (now {QUICK['frames']})" in message
     assert "resolution" in message
 
 
