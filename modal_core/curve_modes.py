@@ -14,7 +14,7 @@ disagree with the ends' motion and make every cubic bulge: creases at segment sc
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -127,6 +127,15 @@ class ModalCurve:
     outline: Outline  # the subdivided outline, source units
     displacements: list  # per contour (co, handle_left, handle_right), each (n, 2, n_modes), per px of α
     key_units: np.ndarray  # (n_modes,) px of α that a shape key holds (its slider at 1)
+    # what is measured once on the curve and holds wherever it stands (a glyph's repeats share it)
+    measured: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def stroke_rates(self) -> np.ndarray:
+        """`metrics.smoothness.stroke_width_rates` of this curve, measured once."""
+        if "stroke_rates" not in self.measured:
+            from .metrics.smoothness import stroke_width_rates
+            self.measured["stroke_rates"] = stroke_width_rates(self)
+        return self.measured["stroke_rates"]
 
     def control_points(self, alpha) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per contour (co, handle_left, handle_right) with the modes at α (px), source units."""
@@ -140,7 +149,7 @@ class ModalCurve:
         t = self.basis.transform
         moved = Outline([c + (dx, dy) for c in self.outline.contours], self.outline.fill_rule, dict(self.outline.source))
         basis = replace(self.basis, transform=CanvasTransform(t.scale, t.tx - t.scale * dx, t.ty + t.scale * dy))
-        return ModalCurve(basis, moved, self.displacements, self.key_units)
+        return ModalCurve(basis, moved, self.displacements, self.key_units, self.measured)
 
     def drawn(self, alphas) -> list[np.ndarray]:
         """Per contour (T, n_samples, 2) in canvas px: the curve that the control points (as the shape

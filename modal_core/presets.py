@@ -22,11 +22,9 @@ PRESETS = {
     "gait": "A random but repeatable stride: every mode, harmonics falling off (seeded)",
 }
 GAIT_SCALE = {"rigid": 0.06, "whole": 0.1, "local": 0.08}  # peak share per layer at k = 1
-# The issue's bar is 0.2; the rates' linear reading of a whole drive comes within a few % of the
-# drawn curve's
-WIDTH_BUDGET = float(__import__("os").environ.get("WB", "0.15"))
-MAX_BOOST = float(__import__("os").environ.get("MB", "1.5"))
-BOOST_WORTH = float(__import__("os").environ.get("BW", "0.5"))
+# The issue's bar is 0.2; summing the modes' rates reads a whole drive's widths to within a few %
+WIDTH_BUDGET = 0.12
+MAX_BOOST = 2.2  # a mode plays at most this many times its designed size to make up for others
 BUDGET_TIMES = 32  # loop times the budget is checked at (the report's clips have 16 frames)
 MAX_STRENGTH = 4.0  # the largest preset peak (0.2 of a_max) stays below a_max at this strength
 
@@ -40,35 +38,37 @@ def amplitude_for_peak(peak: float, a_max: float, harmonics: int) -> float:
 
 def keep_strokes(drive: Drive, modes, rates: np.ndarray) -> Drive:
     """`drive` with the modes that would change some stroke's width by more than WIDTH_BUDGET
-    played smaller, each by its own factor in [0, 1], giving up as little motion as it can.
+    played smaller, and the motion they give up played by the others.
 
     `rates` (2, P, n_modes) are each stroke's width change per px of α, for α > 0 and α < 0
     (`stroke_width_rates`); the change a drive makes is read as Σ_m rates_pm α_m(t) over the loop,
-    with the rate of α_m(t)'s sign (a factor keeps the sign), and the factors are the
-    linear program that keeps it within the budget at every stroke and time while keeping the
-    most motion (each mode's RMS α times its factor). The rigid modes share one factor: the joints'
-    constraint is linear, so the rigid motion scaled keeps every joint together still."""
+    with the rate of α_m(t)'s sign (a factor keeps the sign). First each mode gets a factor in
+    [0, 1]: the linear program that keeps the change within the budget at every stroke and time
+    and the most motion (each mode's RMS α times its factor). Then the modes it left whole share
+    one factor above 1 that plays what the others gave up, as far as the budget allows. The rigid
+    modes share one factor throughout: the joints' constraint is linear, so the rigid motion
+    scaled keeps every joint together still."""
     alpha = drive.coefficients(drive.loop_times(BUDGET_TIMES))
     rigid = np.array([m.layer == "rigid" for m in modes])
     moving = np.abs(drive.amplitudes).sum(axis=1) > 0
     groups = [g for g in [np.flatnonzero(rigid & moving)] + [[m] for m in np.flatnonzero(~rigid & moving)] if len(g)]
+    if not groups:
+        return drive
     per_mode = np.where((alpha > 0)[:, None, :], rates[0][None], rates[1][None]) * alpha[:, None, :]  # (T, P, n)
     change = np.stack([per_mode[..., g].sum(axis=-1) for g in groups], axis=-1).reshape(-1, len(groups))
-    if not groups or np.abs(change.sum(axis=1)).max() <= WIDTH_BUDGET:
+    if np.abs(change.sum(axis=1)).max() <= WIDTH_BUDGET:
         return drive
     change = change[np.abs(change).sum(axis=1) * MAX_BOOST > WIDTH_BUDGET]  # no factors can break the others
     size = np.array([np.sqrt((alpha[:, g] ** 2).mean(axis=0).sum()) for g in groups])
-    # each factor is u + v, u in [0, 1] and v in [0, MAX_BOOST - 1]; v earns less, so the
-    # designed motion comes back before any mode plays larger than designed
-    # and no mode plays beyond the α its rates were read over, unless designed to
-    peak = np.array([np.abs(alpha[:, g]).max() for g in groups])
-    boost = np.clip(RATE_STEP / peak, 1.0, MAX_BOOST) - 1.0
-    both = np.hstack([change, change])
-    fit = linprog(-np.r_[size, BOOST_WORTH * size], A_ub=np.vstack([both, -both, np.r_[size, size]]),
+    # what is given up may go to other modes, up to MAX_BOOST times their designed size, but none
+    # plays beyond the α its rates were read over unless designed to
+    largest = np.clip(RATE_STEP / np.array([np.abs(alpha[:, g]).max() for g in groups]), 1.0, MAX_BOOST)
+    fit = linprog(-size, A_ub=np.vstack([change, -change, size]),
                   b_ub=np.r_[np.full(2 * len(change), WIDTH_BUDGET), size.sum()],
-                  bounds=[(0.0, 1.0)] * len(groups) + [(0.0, b) for b in boost], method="highs")
+                  bounds=[(0.0, b) for b in largest], method="highs")
+    scale = fit.x if fit.status == 0 else np.zeros(len(groups))
     factor = np.ones(len(modes))
-    for g, f in zip(groups, fit.x[:len(groups)] + fit.x[len(groups):] if fit.status == 0 else np.zeros(len(groups))):
+    for g, f in zip(groups, scale):
         factor[g] = f
     return Drive(drive.amplitudes * factor[:, None], drive.phases, drive.phase_group, a_max=drive.a_max)
 

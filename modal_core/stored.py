@@ -15,7 +15,6 @@ import numpy as np
 from .basis import ModalBasis, ModeInfo
 from .curve_modes import ModalCurve, modal_curve
 from .joints import Joints, find_joints
-from .metrics.smoothness import stroke_width_rates
 from .outline import CanvasTransform, Outline
 from .parts import PART_COLOURS
 
@@ -42,7 +41,7 @@ class StoredBasis:
     def from_basis(cls, basis: ModalBasis, points: np.ndarray, key_units: np.ndarray,
                    curve: ModalCurve | None = None) -> "StoredBasis":
         """`points`: the curve's control points (source units), labelled with their part; `curve`:
-        the basis's `ModalCurve` if at hand (else it is built again, about 50-250 ms)."""
+        the basis's `ModalCurve` if at hand (else it is built again)."""
         labels = basis.partition.label_points(basis.transform.to_canvas(np.asarray(points, float)))
         if curve is None:
             t = basis.transform
@@ -50,10 +49,11 @@ class StoredBasis:
             curve = modal_curve(source, basis.letter, basis=basis)
         return cls(basis.letter or "", basis.transform, basis.mesh.vertices, basis.mesh.triangles, basis.fields,
                    basis.partition.blend, list(basis.partition.names), list(basis.modes), labels,
-                   np.asarray(key_units, float), basis.amplitude_map(), stroke_width_rates(curve))
+                   np.asarray(key_units, float), basis.amplitude_map(), curve.stroke_rates())
 
     def to_record(self) -> dict:
         t = self.transform
+        rates = {} if self.stroke_rates is None else {"stroke_rates": np.ravel(self.stroke_rates).astype(float)}
         return {
             "version": RECORD_VERSION,
             "letter": self.letter,
@@ -72,8 +72,7 @@ class StoredBasis:
             "retained": np.array([m.retained for m in self.modes], float),
             "key_units": np.ascontiguousarray(self.key_units, float),
             "amplitude_map": np.ascontiguousarray(self.amplitude_map, float).ravel(),
-            **({} if self.stroke_rates is None else {"stroke_rates": np.ascontiguousarray(self.stroke_rates, float).ravel()}),
-        }
+        } | rates
 
     def joints(self) -> Joints:
         return find_joints(self.vertices, self.triangles, self.weights, self.fields, self.modes, self.part_names)
@@ -90,6 +89,7 @@ class StoredBasis:
     def from_record(cls, record) -> "StoredBasis":
         """From `to_record`'s dict or Blender's IDPropertyGroup of it."""
         version = int(record["version"])
+        rates = np.asarray(record["stroke_rates"], float) if "stroke_rates" in record else None
         if version != RECORD_VERSION:
             raise ValueError(f"stored basis version {version} is not {RECORD_VERSION}; recompute the modes")
         vertices = np.asarray(record["vertices"], float).reshape(-1, 2)
@@ -103,7 +103,7 @@ class StoredBasis:
                    [str(n) for n in record["part_names"]], modes, np.asarray(record["point_parts"], np.int64),
                    np.asarray(record["key_units"], float),
                    np.asarray(record["amplitude_map"], float).reshape(len(modes), len(modes)),
-                   np.asarray(record["stroke_rates"], float).reshape(2, -1, len(modes)) if "stroke_rates" in record else None)
+                   None if rates is None else rates.reshape(2, -1, len(modes)))
 
     def sliders_to_alpha(self, values) -> np.ndarray:
         """α (px) of every mode from its shape key's slider value."""

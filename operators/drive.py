@@ -15,8 +15,10 @@ def fill_preset(obj, preset: str, seed: int, strength: float) -> None:
     letter = obj.modal_letter
     # Drivers off first, so filling the settings does not rewrite them at every field.
     animation.stop(obj)
-    joints = StoredBasis.from_record(letter["basis"]).joints()  # parts turn without coming apart
-    drive = preset_drive(preset, letter.modes, a_max=letter.a_max, seed=seed, strength=strength, joints=joints)
+    stored = StoredBasis.from_record(letter["basis"])
+    # parts turn without coming apart, and no stroke thins or swells past its budget
+    drive = preset_drive(preset, letter.modes, a_max=letter.a_max, seed=seed, strength=strength,
+                         joints=stored.joints(), strokes=stored.stroke_rates)
     animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
     letter.preset, letter.seed, letter.strength = preset, seed, strength
 

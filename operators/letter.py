@@ -332,7 +332,7 @@ def make_modal_letter(context, text, letter: str, curve: ModalCurve, overrides: 
         item = settings.modes.add()
         item.name, item.part, item.kind, item.layer = mode.name, mode.part, mode.kind, mode.layer
         item.key = f"{letter}.{mode.name}"
-    record = StoredBasis.from_basis(basis, rest[:len(rest) // 3, :2], curve.key_units).to_record()
+    record = StoredBasis.from_basis(basis, rest[:len(rest) // 3, :2], curve.key_units, curve).to_record()
     record.update(curve_record([len(s.bezier_points) for s in data.splines], rest[:, :2]))
     settings["basis"] = record
     return obj

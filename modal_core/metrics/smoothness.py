@@ -24,6 +24,9 @@ frame, and a flag on every sample that is a corner of the rest outline (a tangen
   reads as the stroke's thickness. (The chord between the two samples is not: a stroke sheared
   along itself by γ keeps its width while that chord grows by √(1 + γ²) − 1, 41 % at 45°.)
   The largest |width / rest width − 1|.
+
+`stroke_width_rates` reads the same stroke widths once per mode, which the presets' stroke budget
+(`presets.keep_strokes`) sums to keep every width within its bar.
 """
 from __future__ import annotations
 
@@ -47,7 +50,9 @@ MAX_STROKE = 0.4  # of the glyph height: wider pairs span a counter, not a strok
 STROKE_SPREAD = 1.5  # pairs wider than this many times the median pair are not across a stroke
 SIDE_REACH = 1.0  # rest widths along the opposite side that a stroke's width is read over (shear up to 45°)
 RATE_SPACING = 1.0  # px between the samples `stroke_width_rates` reads (its pairs are PAIR_SPACING apart, as here)
-RATE_STEP = float(__import__("os").environ.get("RS", "3"))  # px of α: about the largest α a preset plays on a mode
+RATE_SHARES = (2, 1)  # the secants are read over RATE_STEP divided by these
+RATE_SIDE = 6  # vertices of the opposite side (PAIR_SPACING apart) either side of a pair's rest foot
+RATE_STEP = 4.5  # px of α: about the largest α a preset plays on a mode
 
 
 @dataclass(frozen=True)
@@ -287,20 +292,30 @@ def stroke_widths(points: np.ndarray, pairs: np.ndarray, sides: np.ndarray) -> n
 def stroke_width_rates(curve) -> np.ndarray:
     """(2, P, n_modes): per stroke pair of a `ModalCurve` as Blender draws it (the pairs and widths
     this report reads), its width change as a share of its rest width per px of each mode's α,
-    for α > 0 and for α < 0. Secants over ±RATE_STEP px, a preset's reach, not the slope at rest:
-    where parts turn about a hinge, or a stroke's foot slides along the opposite side, the width
-    changes faster than linearly, and not alike both ways."""
+    for α > 0 and for α < 0: the steepest secant over α up to RATE_STEP px (a preset's reach),
+    not the slope at rest, since where parts turn about a hinge, or the nearest point across a
+    stroke jumps past a corner, the width changes other than linearly, and not alike both ways."""
     to_canvas, fill_rule = curve.basis.transform.to_canvas, curve.outline.fill_rule
     counts = [segment_samples(to_canvas(c), RATE_SPACING) for c in curve.outline.contours]
     n = curve.basis.n_modes
+    steps = np.outer([1, -1], RATE_STEP / np.array(RATE_SHARES)).ravel()
     frames = [Outline.from_bezier_points(curve.control_points(a), fill_rule)
-              for a in np.vstack([np.zeros(n), RATE_STEP * np.eye(n), -RATE_STEP * np.eye(n)])]
+              for a in np.vstack([np.zeros(n), *(step * np.eye(n) for step in steps)])]
     samples = np.concatenate([np.stack([to_canvas(sample_contour(f.contours[k], c)) for f in frames])
                               for k, c in enumerate(counts)], axis=1)
     rest = np.split(samples[0], np.cumsum([c.sum() for c in counts])[:-1])
     pairs, sides, widths = read_strokes(rest, sample_corners(curve.outline, counts), fill_rule)
-    change = np.nan_to_num(stroke_widths(samples[1:], pairs, sides) / widths[None] - 1).reshape(2, n, -1)
-    return np.swapaxes(change, 1, 2) / np.array([RATE_STEP, -RATE_STEP])[:, None, None]
+    # every other pair (a width varies slowly along its stroke), and the opposite side near the
+    # rest foot only (one mode at a few px of α slides no foot further): a fifth of the time
+    centre = sides.shape[1] // 2
+    pairs, widths = pairs[::2], widths[::2]
+    sides = sides[::2, max(centre - RATE_SIDE, 0):centre + RATE_SIDE + 1]
+    change = np.nan_to_num(stroke_widths(samples[1:], pairs, sides) / widths[None] - 1).reshape(len(steps), n, -1)
+    rates = (np.swapaxes(change, 1, 2) / steps[:, None, None]).reshape(2, len(RATE_SHARES), -1, n)
+    # per sign, the steepest secant: a width that changes fastest near rest (the nearest point
+    # across jumping past a corner) or only further out (a hinge) is read at its worst
+    steepest = np.abs(rates).argmax(axis=1)[:, None]
+    return np.take_along_axis(rates, steepest, axis=1)[:, 0]
 
 
 def _ink(contours, fill_rule):

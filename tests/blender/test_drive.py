@@ -2,11 +2,12 @@
 import numpy as np
 import pytest
 
+from modal_core.curve_modes import modal_curve
 from modal_core.presets import PRESETS, preset_drive
 from modal_core.timeline import slider_values as predicted_sliders
 from tests.blender import harness
-from tests.blender.predict import (FONTS, control_points, displacements, drive_from_settings, evaluated_points,
-                                   key_units, reference_basis, slider_tolerance)
+from tests.blender.predict import (FONTS, blender_outline, control_points, displacements, drive_from_settings,
+                                   evaluated_points, key_units, reference_basis, slider_tolerance)
 
 FRAMES = (1, 7, 13, 30, 48, 49, 100)
 
@@ -57,14 +58,17 @@ def test_driven_curve_equals_modal_core(bpy, font):
 
 def test_every_preset_fills_the_drive_and_plays(bpy):
     obj, basis = modal_letter(bpy, body="R")
+    text = obj.modal_letter.source
+    strokes = modal_curve(blender_outline(text, bpy.context.evaluated_depsgraph_get()), "R").stroke_rates()
     letter = obj.modal_letter
     for preset in PRESETS:
         assert bpy.ops.mkt.apply_preset(preset=preset) == {'FINISHED'}
         assert letter.preset == preset
         amplitudes = np.array([m.amplitudes[:] for m in letter.modes])
         assert np.abs(amplitudes).max() > 0
-        # modal_core's preset with the letter's joints kept together (read from the stored basis)
-        expected = preset_drive(preset, basis.modes, a_max=letter.a_max, joints=basis.joints())
+        # modal_core's preset with the letter's joints kept together and its strokes in budget,
+        # measured by modal_core on the outline Blender draws
+        expected = preset_drive(preset, basis.modes, a_max=letter.a_max, joints=basis.joints(), strokes=strokes)
         np.testing.assert_allclose(amplitudes, expected.amplitudes, rtol=1e-5, atol=1e-5)
         bpy.context.scene.frame_set(5)
         np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 5), atol=slider_tolerance(bpy))

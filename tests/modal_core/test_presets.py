@@ -85,8 +85,8 @@ def test_the_stroke_budget_keeps_every_width_and_gives_back_the_motion(a_curve):
     moving = np.abs(free.amplitudes).sum(axis=1) > 0
     assert factor[moving].min() < 0.9  # an offending mode plays smaller,
     assert factor[moving].max() > 1.1 and factor.max() <= MAX_BOOST + 1e-9  # one that strains little larger,
-    # and the drive moves as much as before, no more
-    size = [np.sqrt((d.coefficients(d.loop_times(64)) ** 2).mean(axis=0).sum()) for d in (free, kept)]
+    # and the modes move as much as before in all (breathe turns no part: each mode is its own factor)
+    size = [np.sqrt((d.coefficients(d.loop_times(64)) ** 2).mean(axis=0)).sum() for d in (free, kept)]
     assert 0.9 * size[0] < size[1] <= size[0] * (1 + 1e-6)
     np.testing.assert_array_equal(kept.phases, free.phases)
 
@@ -102,8 +102,8 @@ def test_the_budget_scales_the_rigid_modes_together_and_leaves_a_drive_within_it
         ratio = kept.amplitudes[rigid][moved] / free.amplitudes[rigid][moved]
         np.testing.assert_allclose(ratio, ratio[0] if len(ratio) else 1.0, rtol=1e-9)  # joints stay together
     calm = preset_drive("sway", basis.modes, joints=joints, strength=0.2)
-    np.testing.assert_array_equal(preset_drive("sway", basis.modes, joints=joints, strength=0.2, strokes=rates).amplitudes,
-                                  calm.amplitudes)
+    budgeted = preset_drive("sway", basis.modes, joints=joints, strength=0.2, strokes=rates)
+    np.testing.assert_array_equal(budgeted.amplitudes, calm.amplitudes)
 
 
 def test_a_stored_basis_keeps_the_rates_blender_plays(a_curve):

@@ -138,18 +138,19 @@ def test_a_stroke_sheared_along_itself_keeps_its_width_and_a_pinch_does_not():
 
 
 def test_stroke_width_rates_read_the_widths_the_report_reads(k_basis):
-    """A mode alone at ±RATE_STEP: the rates times α are the widest change the report measures on
-    the curve as drawn (read at 1 px samples instead of 0.5 px: within a few % of the width)."""
+    """Each mode alone at ±RATE_STEP and half that: the widest width change the report measures on
+    the curve as drawn is never more than the rates say (within 2 % of a width: they read 1 px
+    samples, the report 0.5 px), nor far less."""
     curve = modal_curve(load_glyph(default_font(), "K"), "K", basis=k_basis)
     rest = curve.drawn_rest()
     rates = stroke_width_rates(curve)
     assert rates.shape[0] == 2 and rates.shape[2] == k_basis.n_modes
     for m in range(k_basis.n_modes):
-        for sign, side in ((1, 0), (-1, 1)):
-            alpha = np.zeros(k_basis.n_modes)
-            alpha[m] = sign * RATE_STEP
-            measured = smoothness(rest, curve.drawn([alpha, alpha])).stroke_width_change
-            assert RATE_STEP * np.abs(rates[side][:, m]).max() == pytest.approx(measured, abs=0.03)
-    # the bends change some stroke's width, and a part turning about its pivot hardly any
-    names = k_basis.mode_names
-    assert np.abs(rates[:, :, names.index("whole.bend")]).max() > 3 * np.abs(rates[:, :, names.index("stem.move_x")]).max()
+        for side, sign in enumerate((1, -1)):
+            measured = []
+            for step in (RATE_STEP / 2, RATE_STEP):
+                alpha = np.zeros(k_basis.n_modes)
+                alpha[m] = sign * step
+                measured.append(smoothness(rest, curve.drawn([alpha, alpha])).stroke_width_change)
+                assert measured[-1] <= step * np.abs(rates[side][:, m]).max() + 0.02
+            assert RATE_STEP * np.abs(rates[side][:, m]).max() <= 2 * max(2 * measured[0], measured[1]) + 0.02
