@@ -87,11 +87,12 @@ def segment_samples(contour: np.ndarray, max_spacing: float) -> np.ndarray:
 
 
 def sample_contour(contour: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """The cubics of a contour (n, 4, 2) at t = i / counts[s] for i < counts[s]: (Σ counts, 2)."""
+    """The cubics of a contour (n, 4, 2, ...) at t = i / counts[s] for i < counts[s]: (Σ counts, 2, ...);
+    linear in the control points, so a displacement's (n, 4, 2, n_modes) samples the same way."""
     segment = np.repeat(np.arange(len(contour)), counts)
     t = (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)) / np.repeat(counts, counts)
     b = np.stack([(1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t ** 2 * (1 - t), t ** 3], axis=1)
-    return np.einsum("qk,qkd->qd", b, contour[segment])
+    return np.einsum("qk,qk...->q...", b, contour[segment])
 
 
 def corner_points(c: np.ndarray) -> np.ndarray:

@@ -98,8 +98,7 @@ class Outline:
                 raise OutlineError(f"spline {k}: co, handle_left and handle_right differ in length")
             if len(co) < 2:
                 raise OutlineError(f"spline {k} has {len(co)} point(s); a closed contour needs 2 or more")
-            nxt = np.roll(np.arange(len(co)), -1)
-            contours.append(np.stack([co, right, left[nxt], co[nxt]], axis=1))
+            contours.append(bezier_segments(co, left, right))
         return cls(contours, fill_rule=fill_rule, source=dict(source or {}))
 
     def to_bezier_points(self):
@@ -165,6 +164,13 @@ class Outline:
             raise OutlineError("the outline has no area (all points lie on a line); pick a glyph with ink")
         scale = min(height / h, max_width / w)
         return CanvasTransform(scale, canvas / 2 - scale * (x0 + x1) / 2, canvas / 2 + scale * (y0 + y1) / 2)
+
+
+def bezier_segments(co, left, right) -> np.ndarray:
+    """A closed spline's cubics (n, 4, 2, ...) from its points and handles (n, 2, ...) in Blender's
+    form; for displacements (n, 2, n_modes) too, since a cubic is linear in its control points."""
+    nxt = np.roll(np.arange(len(co)), -1)
+    return np.stack([co, right, left[nxt], co[nxt]], axis=1)
 
 
 def shoelace_area(polygon: np.ndarray) -> float:

@@ -37,7 +37,7 @@ import shapely
 
 from ..curve_modes import sample_contour, sample_corners, segment_samples
 from ..interpolate import spread_pinv, windowed_moments
-from ..outline import GLYPH_HEIGHT, Outline, filled_region
+from ..outline import GLYPH_HEIGHT, Outline, bezier_segments, filled_region
 
 CREASE_WINDOW = 24.0  # px of arc length: what turns back within this is a lump or a crease
 PAIR_SPACING = 2.0  # px between the samples that stroke widths are read at
@@ -295,14 +295,18 @@ def stroke_width_rates(curve) -> np.ndarray:
     for α > 0 and for α < 0: the steepest secant over α up to RATE_STEP px (a preset's reach),
     not the slope at rest, since where parts turn about a hinge, or the nearest point across a
     stroke jumps past a corner, the width changes other than linearly, and not alike both ways."""
-    to_canvas, fill_rule = curve.basis.transform.to_canvas, curve.outline.fill_rule
-    counts = [segment_samples(to_canvas(c), RATE_SPACING) for c in curve.outline.contours]
+    transform, fill_rule = curve.basis.transform, curve.outline.fill_rule
+    counts = [segment_samples(transform.to_canvas(c), RATE_SPACING) for c in curve.outline.contours]
     n = curve.basis.n_modes
     steps = np.outer([1, -1], RATE_STEP / np.array(RATE_SHARES)).ravel()
-    frames = [Outline.from_bezier_points(curve.control_points(a), fill_rule)
-              for a in np.vstack([np.zeros(n), *(step * np.eye(n) for step in steps)])]
-    samples = np.concatenate([np.stack([to_canvas(sample_contour(f.contours[k], c)) for f in frames])
-                              for k, c in enumerate(counts)], axis=1)
+    # the drawn curve is linear in α: its samples at rest, and each mode's per px of α (canvas px)
+    rest_samples = np.concatenate([transform.to_canvas(sample_contour(c, k))
+                                   for c, k in zip(curve.outline.contours, counts)])
+    per_alpha = np.concatenate([sample_contour(bezier_segments(co, left, right), k)
+                                for (co, left, right), k in zip(curve.displacements, counts)])
+    per_alpha = per_alpha * np.array([transform.scale, -transform.scale])[None, :, None]
+    moved = rest_samples[None, None] + steps[:, None, None, None] * np.moveaxis(per_alpha, 2, 0)[None]
+    samples = np.concatenate([rest_samples[None], moved.reshape(-1, *rest_samples.shape)])
     rest = np.split(samples[0], np.cumsum([c.sum() for c in counts])[:-1])
     pairs, sides, widths = read_strokes(rest, sample_corners(curve.outline, counts), fill_rule)
     # every other pair (a width varies slowly along its stroke), and the opposite side near the
