@@ -105,7 +105,7 @@ tests/players/node_modules/.installed: tests/players/package.json tests/players/
 	touch $@
 
 bench: extension $(VENV)/.cluster
-	$(PY) -m modal_core.bench
+	$(PY) -m modal_core.tools.bench
 	$(PY) -m modal_core.export.bench
 	$(PY) -m sds_backend.batch.bench --jobs 4
 	$(PY) -m tests.blender.bench

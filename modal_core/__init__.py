@@ -3,8 +3,8 @@
 Pure numpy/scipy/triangle/shapely/fonttools; never imports bpy or torch.
 """
 from .errors import FontError, ModalCoreError, OutlineError
-from .glyph import load_glyph
-from .outline import CanvasTransform, Outline, filled_region
+from .geometry.glyph import load_glyph
+from .geometry.outline import CanvasTransform, Outline, filled_region
 
 __all__ = ["CanvasTransform", "FontError", "ModalCoreError", "Outline", "OutlineError",
            "filled_region", "load_glyph"]

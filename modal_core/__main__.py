@@ -8,11 +8,11 @@ import sys
 import warnings
 from pathlib import Path
 
-from .basis import BasisOptions, compute_basis
 from .errors import ModalCoreError
 from .export.frames import DEFAULT_SIZE, DEFAULT_TOLERANCE
-from .glyph import load_glyph
-from .typefaces import default_font
+from .geometry.glyph import load_glyph
+from .geometry.typefaces import default_font
+from .modes.basis import BasisOptions, compute_basis
 
 
 def _add_glyph_arguments(p: argparse.ArgumentParser):
@@ -122,15 +122,15 @@ def main(argv=None) -> int:
                 else:
                     _print_summary(summary)
             elif args.command == "gallery":
-                from .curve_modes import modal_curve
-                from .gallery import mode_gallery
+                from .modes.curve_modes import modal_curve
+                from .tools.gallery import mode_gallery
                 outline = load_glyph(args.font or default_font(), args.letter)
                 mode_gallery(modal_curve(outline, args.letter, options=_options(args)), args.out)
                 print(f"wrote {args.out}")
             elif args.command == "export":
                 _export(args)
             else:
-                from .gallery import parts_sheet
+                from .tools.gallery import parts_sheet
                 font = args.font or default_font()
                 parts_sheet([compute_basis(load_glyph(font, c), c) for c in args.letters], args.out)
                 print(f"wrote {args.out}")

@@ -1,6 +1,6 @@
 """The drive on a modal curve's shape keys: sine drivers, baked keyframes, and which is in force.
 
-A shape key's value is α / its mode's key unit (`modal_core.timeline`, units kept in the stored basis). Drivers are simple expressions of
+A shape key's value is α / its mode's key unit (`modal_core.drive.timeline`, units kept in the stored basis). Drivers are simple expressions of
 `frame`, so playback needs no Python and no "Auto Run". Baking samples the same drive at every
 frame of one loop plus its closing frame and adds a Cycles modifier, so the Graph Editor shows
 the real curves and the loop repeats for ever.
@@ -9,8 +9,8 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..modal_core.drive import Drive, phase_groups
-from ..modal_core.timeline import loop_frames_closed, slider_expressions, slider_values
+from ..modal_core.drive.periodic import Drive, phase_groups
+from ..modal_core.drive.timeline import loop_frames_closed, slider_expressions, slider_values
 from .letter import letter_matches_basis
 
 

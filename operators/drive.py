@@ -2,9 +2,9 @@
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty
 
-from ..modal_core.drive import phase_groups
-from ..modal_core.presets import MAX_STRENGTH, PRESETS, preset_drive
-from ..modal_core.stored import StoredBasis
+from ..modal_core.blender_side.stored import StoredBasis
+from ..modal_core.drive.periodic import phase_groups
+from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS, preset_drive
 from . import animation
 from .modes import ModalCurveOperator, modal_object
 from .properties import preset_items

@@ -16,10 +16,9 @@ from bpy_extras.io_utils import ExportHelper
 
 from ..modal_core.export import ExportError, GlyphFrames, frame_loop, write_lottie, write_svg
 from ..modal_core.export.frames import DEFAULT_SIZE, DEFAULT_TOLERANCE, srgb_from_linear, writable_target
-from ..modal_core.outline import Outline
+from ..modal_core.geometry.outline import Outline
 from . import animation
-from .letter import _spline_arrays
-from .letter import is_modal_curve
+from .letter import _spline_arrays, is_modal_curve
 from .title import glyphs_of
 
 NOTHING_SELECTED = "Select one or more modal letters (curves made by Compute Modes) to export"

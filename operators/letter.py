@@ -14,12 +14,12 @@ import bpy
 import numpy as np
 import shapely
 
-from ..modal_core.curve_check import CurveState, basis_problem, curve_record
-from ..modal_core.curve_modes import ModalCurve
+from ..modal_core.blender_side.curve_check import CurveState, basis_problem, curve_record
+from ..modal_core.blender_side.stored import StoredBasis
+from ..modal_core.drive.timeline import slider_ranges
 from ..modal_core.errors import TitleError
-from ..modal_core.outline import Outline, fill_rule_like
-from ..modal_core.stored import StoredBasis
-from ..modal_core.timeline import slider_ranges
+from ..modal_core.geometry.outline import Outline, fill_rule_like
+from ..modal_core.modes.curve_modes import ModalCurve
 from ..modal_core.title import GlyphCluster, glyph_clusters, splines_by_cluster
 
 # A Unicode noncharacter: no font maps it, so Blender draws what the font draws for a missing glyph.

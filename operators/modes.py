@@ -4,13 +4,13 @@ import warnings
 
 import bpy
 
+from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.errors import ModalCoreError
-from ..modal_core.stored import StoredBasis
-from ..modal_core.subdivide import resolution_after
+from ..modal_core.geometry.subdivide import resolution_after
 from ..modal_core.title import glyph_curves
 from . import animation
-from .letter import (OUTDATED, LetterError, is_modal_curve, letter_matches_basis, make_modal_letter,
-                     remove_made_from, text_glyphs, uneditable)
+from .letter import (OUTDATED, LetterError, is_modal_curve, letter_matches_basis, make_modal_letter, remove_made_from,
+                     text_glyphs, uneditable)
 from .title import make_title
 
 

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..modal_core.drive import HARMONICS, Drive
-from ..modal_core.outline import CanvasTransform
-from ..modal_core.stored import StoredBasis
+from ..modal_core.blender_side.stored import StoredBasis
+from ..modal_core.drive.periodic import HARMONICS, Drive
+from ..modal_core.geometry.outline import CanvasTransform
 from ..sds_backend import protocol
 from . import animation
 from .letter import BEZIER_ATTRIBUTES, key_points, letter_matches_basis

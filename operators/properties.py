@@ -2,7 +2,7 @@
 
 `Object.modal_letter` holds what a designer edits (per mode and harmonic an amplitude, per part a
 phase, the loop); the solved basis itself sits beside it as plain ID properties
-(`modal_letter["basis"]`, see `modal_core.stored`). Editing the drive while drivers are applied
+(`modal_letter["basis"]`, see `modal_core.blender_side.stored`). Editing the drive while drivers are applied
 rewrites them, so the viewport follows every change. `modal_letter.prompt` records where the
 applied Animate from Prompt result came from, so it can be applied again after reopening the file.
 """
@@ -10,9 +10,9 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
                        IntProperty, PointerProperty, StringProperty)
 
-from ..modal_core.drive import A_MAX, HARMONICS
-from ..modal_core.presets import MAX_STRENGTH, PRESETS
-from ..modal_core.timeline import A_MAX_LIMIT
+from ..modal_core.drive.periodic import A_MAX, HARMONICS
+from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS
+from ..modal_core.drive.timeline import A_MAX_LIMIT
 from ..modal_core.title import STAGGER_DIRECTIONS
 from . import animation, tasks
 

@@ -6,7 +6,7 @@ was; the stagger is each glyph's Offset (`modal_core.title.stagger`).
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty
 
-from ..modal_core.presets import MAX_STRENGTH
+from ..modal_core.drive.presets import MAX_STRENGTH
 from ..modal_core.title import stagger_offsets
 from . import animation
 from .drive import fill_preset

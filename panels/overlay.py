@@ -9,7 +9,7 @@ import gpu
 import numpy as np
 from gpu_extras.batch import batch_for_shader
 
-from ..modal_core.stored import StoredBasis
+from ..modal_core.blender_side.stored import StoredBasis
 from ..operators.letter import letter_matches_basis
 from .sidebar import missing_keys
 

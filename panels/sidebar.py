@@ -8,7 +8,7 @@ from ..operators import animation, tasks
 from ..operators.modes import modal_object
 from ..operators.title import glyphs_of, is_overridden, title_of
 
-# Blender's colour-tag icons nearest to modal_core.parts.PART_COLOURS, in the same order, so a
+# Blender's colour-tag icons nearest to modal_core.geometry.parts.PART_COLOURS, in the same order, so a
 # part's label matches its colour in the Show Parts overlay. Blender 4.4 renamed them from
 # SEQUENCE_COLOR_nn to STRIP_COLOR_nn (an unknown icon name makes the whole panel fail to draw).
 _COLOUR_TAG = "STRIP_COLOR_{:02d}" if bpy.app.version >= (4, 4, 0) else "SEQUENCE_COLOR_{:02d}"

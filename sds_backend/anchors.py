@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from scipy.spatial import Delaunay
 
-from modal_core.outline import winding_numbers
+from modal_core.geometry.outline import winding_numbers
 
 PYRAMID_LEVELS = 4
 PERCEPTUAL_STANDIN = "multi-scale coverage distance (LPIPS weights are not available offline)"

@@ -32,7 +32,7 @@ def split_contours(points, contour_sizes: list[int]) -> list[list[list[float]]]:
 
 def harmonic_coefficients(amplitudes: torch.Tensor, phases: torch.Tensor, phase_group: torch.Tensor,
                           times: torch.Tensor, a_max: float, speed: int) -> torch.Tensor:
-    """α `[F, M]`: the paper's Eq. 4, the same function as `modal_core.drive.Drive.coefficients`."""
+    """α `[F, M]`: the paper's Eq. 4, the same function as `modal_core.drive.periodic.Drive.coefficients`."""
     harmonics = amplitudes.shape[1]
     k = torch.arange(1, harmonics + 1, dtype=amplitudes.dtype, device=amplitudes.device)
     angle = 2 * math.pi * speed * k * times[:, None, None] + phases[phase_group][None, :, None]

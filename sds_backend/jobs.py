@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from modal_core.basis import BasisOptions, compute_basis
-from modal_core.glyph import load_glyph
-from modal_core.typefaces import default_font
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import default_font
+from modal_core.modes.basis import BasisOptions, compute_basis
 
 from .protocol import merge_settings, new_job, write_job
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import torch
 
-from modal_core.outline import CANVAS_SIZE, Outline
+from modal_core.geometry.outline import CANVAS_SIZE, Outline
 
 from . import anchors
 from .geometry import harmonic_coefficients, segment_index, split_contours

@@ -95,7 +95,7 @@ TIMESTEPS = 1000  # the video models' training timesteps, 0 … 999
 MAX_GUIDANCE_SCALE = 100  # [30]
 MAX_LEARNING_RATE = 10  # [0.3 px per step, the largest]: Adam moves a parameter about this far per step
 MAX_LOSS_WEIGHT = 1_000_000  # [2000, the largest]
-MAX_EIGENMODES_PER_PART = 8  # [2; 4 in the paper's ablation]; modal_core.basis's own limit (a test keeps them equal)
+MAX_EIGENMODES_PER_PART = 8  # [2; 4 in the paper's ablation]; modal_core.modes.basis's own limit (a test keeps them equal)
 MAX_MAGNITUDE = 1_000_000  # coordinates (px), displacements, the amplitude map, a target drive: float32
 # (the optimizer's) still resolves 1/16 there
 MAX_CAPTION_BYTES = 1000  # the text encoder reads only the first 77 tokens

@@ -3,7 +3,7 @@ from pathlib import Path
 import pytest
 from fontTools.ttLib import TTFont
 
-from modal_core.typefaces import default_font
+from modal_core.geometry.typefaces import default_font
 
 
 @pytest.fixture(scope="session")

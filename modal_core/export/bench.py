@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curve_modes import modal_curve
-from ..glyph import load_glyph
-from ..presets import PRESETS, preset_drive
-from ..typefaces import default_font
+from ..drive.presets import PRESETS, preset_drive
+from ..geometry.glyph import load_glyph
+from ..geometry.typefaces import default_font
+from ..modes.curve_modes import modal_curve
 from .frames import DEFAULT_TOLERANCE, frame_loop
 from .lottie import write_lottie
 from .sources import curve_frames

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curve_modes import corner_points
 from ..errors import ModalCoreError
-from ..outline import FILL_RULES
+from ..geometry.outline import FILL_RULES
+from ..modes.curve_modes import corner_points
 
 DEFAULT_SIZE = 512  # px on the picture's longer side
 MARGIN = 0.04  # of the longer side, kept clear around the motion's extent

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curve_modes import ModalCurve
-from ..drive import Drive
+from ..drive.periodic import Drive
+from ..geometry.outline import Outline
 from ..metrics.clip import ClipError, clip_from_dict, cubic_segments
-from ..outline import Outline
+from ..modes.curve_modes import ModalCurve
 from .frames import ExportError, GlyphFrames
 
 JOB_FILE = "job.json"  # the backend's job folder: job.json beside result.json (sds_backend.protocol)

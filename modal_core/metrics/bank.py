@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from ..errors import ModalCoreError
-from ..glyph import load_glyphs
-from ..outline import Outline
-from ..typefaces import typeface_bank
+from ..geometry.glyph import load_glyphs
+from ..geometry.outline import Outline
+from ..geometry.typefaces import typeface_bank
 
 ALPHABET = string.ascii_uppercase
 

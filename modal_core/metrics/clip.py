@@ -35,7 +35,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ModalCoreError
-from ..outline import FILL_RULES, Outline
+from ..geometry.outline import FILL_RULES, Outline
 
 MIN_FRAMES = 4  # jerk is a third difference: it needs four frames for one sample
 MIN_CONTOUR_POINTS = 3

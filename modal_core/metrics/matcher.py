@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..outline import filled, winding_numbers
+from ..geometry.outline import filled, winding_numbers
 from .bank import ALPHABET, bank_family, bank_glyphs, check_letter
 from .clip import Clip
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..basis import BasisOptions, ModalBasis, compute_basis
-from ..drive import A_MAX, HARMONICS, Drive, phase_groups
-from ..typefaces import typeface_bank
+from ..drive.periodic import A_MAX, HARMONICS, Drive, phase_groups
+from ..geometry.typefaces import typeface_bank
+from ..modes.basis import BasisOptions, ModalBasis, compute_basis
 from .bank import ALPHABET, bank_glyphs
 from .clip import Clip
 from .matcher import bank_accuracy

@@ -1,6 +1,6 @@
 """How smoothly a driven outline bends: creases, lumps, new inflections, sharp bends, pinches.
 
-Measured on the curve as Blender draws it (`modal_core.curve_modes.ModalCurve.drawn`): per
+Measured on the curve as Blender draws it (`modal_core.modes.curve_modes.ModalCurve.drawn`): per
 contour, closed polylines of samples in canvas px (the 192 px glyph), the same samples in every
 frame, and a flag on every sample that is a corner of the rest outline (a tangent break there).
 
@@ -35,9 +35,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import shapely
 
-from ..curve_modes import sample_contour, sample_corners, segment_samples
-from ..interpolate import spread_pinv, windowed_moments
-from ..outline import GLYPH_HEIGHT, Outline, bezier_segments, filled_region
+from ..geometry.outline import GLYPH_HEIGHT, Outline, bezier_segments, filled_region
+from ..modes.curve_modes import sample_contour, sample_corners, segment_samples
+from ..modes.interpolate import spread_pinv, windowed_moments
 
 CREASE_WINDOW = 24.0  # px of arc length: what turns back within this is a lump or a crease
 PAIR_SPACING = 2.0  # px between the samples that stroke widths are read at

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curve_modes import ModalCurve, modal_curve
-from ..drive import FRAMES_PER_LOOP
-from ..glyph import load_glyphs
-from ..presets import PRESETS, preset_drive
-from ..typefaces import typeface_bank
+from ..drive.periodic import FRAMES_PER_LOOP
+from ..drive.presets import PRESETS, preset_drive
+from ..geometry.glyph import load_glyphs
+from ..geometry.typefaces import typeface_bank
+from ..modes.curve_modes import ModalCurve, modal_curve
 from .clip import Clip
 from .motion import motion_metrics
 from .smoothness import Smoothness, smoothness, stroke_width_rates

@@ -1,7 +1,7 @@
 """Stroke width measured from the bank: the scale of the moves & legible bar.
 
 A glyph's stroke width is twice the median distance from its medial axis to its outline (the axis
-of `modal_core.medial_axis`). It is expressed in units of the letter's radius, the unit Articulated
+of `modal_core.geometry.medial_axis`). It is expressed in units of the letter's radius, the unit Articulated
 is measured in, so "articulated ≥ half a stroke width" compares like with like; the share of glyph
 height is kept for comparison with the paper's "14.7 % of glyph size".
 """
@@ -12,8 +12,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..medial_axis import medial_axis
-from ..outline import Outline, filled_region
+from ..geometry.medial_axis import medial_axis
+from ..geometry.outline import Outline, filled_region
 from .bank import bank_glyphs, check_letter
 from .clip import contour_edges, letter_radius, outline_weights
 

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curve_modes import ModalCurve, modal_curve
 from ..errors import TitleError
-from ..outline import Outline
+from ..geometry.outline import Outline
+from ..modes.curve_modes import ModalCurve, modal_curve
 
 # A title of a few lines; each glyph costs about 0.1-0.2 s to solve and ~20 shape keys to Blender.
 MAX_GLYPHS = 100

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from modal_core.geometry.outline import CANVAS_SIZE, filled, winding_numbers
 from modal_core.metrics.clip import clip_from_dict
-from modal_core.outline import CANVAS_SIZE, filled, winding_numbers
 
 from .. import protocol
 from .spec import BatchJob, caption_tag

@@ -27,10 +27,10 @@ import tomllib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from modal_core.basis import BasisOptions, compute_basis
 from modal_core.errors import ModalCoreError
-from modal_core.glyph import load_glyph
-from modal_core.typefaces import typeface, typeface_bank
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import typeface, typeface_bank
+from modal_core.modes.basis import BasisOptions, compute_basis
 
 from .. import protocol
 from ..jobs import job_from_basis

@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from modal_core.curve_modes import drawn_frames, drawn_rest
+from modal_core.blender_side.stored import StoredBasis
+from modal_core.drive.presets import PRESETS
 from modal_core.metrics.smoothness import smoothness
 from modal_core.metrics.smoothness_report import LETTERS
-from modal_core.presets import PRESETS
-from modal_core.stored import StoredBasis
+from modal_core.modes.curve_modes import drawn_frames, drawn_rest
 from tests.blender import harness
 from tests.blender.predict import blender_outline
 
@@ -40,7 +40,7 @@ TITLE_STAGGER = 0.5  # half a loop from the H to the o: the wave reads as travel
 
 def presets_sheet(bpy, out: Path) -> list[dict]:
     """Every preset on every letter of LETTERS: the sheet's frames and each clip's smoothness."""
-    from modal_core.gallery import motion_sheet
+    from modal_core.tools.gallery import motion_sheet
     rows, measured = [], []
     for letter in LETTERS:
         bpy.ops.wm.read_homefile(use_empty=True)

@@ -2,11 +2,11 @@
 and the curve's control points under a drive or a slider."""
 import numpy as np
 
-from modal_core.basis import compute_basis
-from modal_core.curve_modes import bezier_displacements
-from modal_core.drive import Drive, phase_groups
-from modal_core.outline import Outline
-from modal_core.stored import StoredBasis
+from modal_core.blender_side.stored import StoredBasis
+from modal_core.drive.periodic import Drive, phase_groups
+from modal_core.geometry.outline import Outline
+from modal_core.modes.basis import compute_basis
+from modal_core.modes.curve_modes import bezier_displacements
 
 def slider_tolerance(bpy) -> float:
     """How near a driven slider comes to modal_core's value. Blender 5.0 writes a driven value in

@@ -13,7 +13,7 @@ import pytest
 
 from sds_backend import protocol
 from tests.blender import harness
-from tests.blender.test_prompt import CAPTION, modal_letter, scene_state, tasks  # noqa: F401 (a fixture)
+from tests.blender.test_prompt import CAPTION, modal_letter, scene_state, tasks
 
 
 @pytest.fixture(scope="module")

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from modal_core.stored import StoredBasis
-from modal_core.curve_modes import modal_curve
-from modal_core.timeline import slider_ranges
+from modal_core.blender_side.stored import StoredBasis
+from modal_core.drive.timeline import slider_ranges
+from modal_core.modes.curve_modes import modal_curve
 from tests.blender import harness
 from tests.blender.predict import (FONTS, blender_outline, control_points, displacements, evaluated_points, key_units,
                                    reference_basis)

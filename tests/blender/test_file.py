@@ -15,7 +15,7 @@ READER = textwrap.dedent("""
     import json, sys
     import bpy
     import numpy as np
-    from modal_core.stored import StoredBasis
+    from modal_core.blender_side.stored import StoredBasis
     bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
     obj = bpy.data.objects["Text Modes"]
     key = obj.data.shape_keys
@@ -54,7 +54,7 @@ def test_a_fresh_blender_reads_everything_back(bpy, tmp_path):
     for frame in FRAMES:
         bpy.context.scene.frame_set(frame)
         expected[str(frame)] = [kb.value for kb in obj.data.shape_keys.key_blocks[1:]]
-    from modal_core.stored import StoredBasis
+    from modal_core.blender_side.stored import StoredBasis
     stored = StoredBasis.from_record(obj.modal_letter["basis"])
     path = tmp_path / "k.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))

@@ -1,8 +1,8 @@
 """The sidebar and the Show Parts overlay (headless Blender cannot draw: their data is checked)."""
 import numpy as np
 
-from modal_core.parts import PART_COLOURS
-from modal_core.stored import StoredBasis
+from modal_core.blender_side.stored import StoredBasis
+from modal_core.geometry.parts import PART_COLOURS
 from tests.blender import harness
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 
-from modal_core.outline import CanvasTransform
+from modal_core.geometry.outline import CanvasTransform
 from sds_backend import protocol
 from tests.blender import harness
 from tests.blender.harness import run_until

@@ -17,8 +17,8 @@ import pytest
 
 from sds_backend import protocol
 from sds_backend.batch.remote import RELAY_FILE
-from tests.blender.test_prompt import (CAPTION, STEPS, assert_plays_the_backends_frames, modal_letter,  # noqa: F401
-                                       prefs, scene_state, tasks)
+from tests.blender.test_prompt import (CAPTION, STEPS, assert_plays_the_backends_frames, modal_letter, prefs,
+                                       scene_state, tasks)
 
 RAY = Path(sys.executable).with_name("ray")  # requirements-cluster.txt's CLI, in the backend's Python
 

@@ -11,8 +11,7 @@ import pytest
 from sds_backend import protocol
 from tests.blender import harness
 from tests.blender.harness import run_until
-from tests.blender.test_prompt import CAPTION, assert_plays_the_backends_frames, drawn, scene_state
-from tests.blender.test_prompt import prefs, tasks  # noqa: F401  (fixtures)
+from tests.blender.test_prompt import CAPTION, assert_plays_the_backends_frames, drawn, prefs, scene_state, tasks
 
 BODY = "KBA"
 STEPS = 4  # enough to cancel a glyph mid-run; few, as three glyphs run one after another

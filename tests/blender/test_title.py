@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import shapely
 
-from modal_core.basis import compute_basis
-from modal_core.outline import Outline
+from modal_core.drive.timeline import slider_values as predicted_sliders
+from modal_core.geometry.outline import Outline
+from modal_core.modes.basis import compute_basis
 from modal_core.title import stagger_offsets
-from modal_core.timeline import slider_values as predicted_sliders
 from tests.blender import harness
 from tests.blender.predict import (control_points, displacements, drive_from_settings, evaluated_points, key_units,
                                    slider_tolerance)

@@ -3,9 +3,9 @@ import warnings
 
 import pytest
 
-from modal_core.basis import compute_basis
-from modal_core.glyph import load_glyph, load_glyphs
-from modal_core.typefaces import default_font, typeface_bank
+from modal_core.geometry.glyph import load_glyph, load_glyphs
+from modal_core.geometry.typefaces import default_font, typeface_bank
+from modal_core.modes.basis import compute_basis
 
 
 @pytest.fixture(scope="session")

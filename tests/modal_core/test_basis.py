@@ -3,11 +3,11 @@ import string
 import numpy as np
 import pytest
 
-from modal_core.basis import BasisOptions, compute_basis
-from modal_core.drive import phase_groups
-from modal_core.glyph import load_glyph
-from modal_core.interpolate import interpolation_matrix
-from modal_core.typefaces import default_font, typeface_bank
+from modal_core.drive.periodic import phase_groups
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import default_font, typeface_bank
+from modal_core.modes.basis import BasisOptions, compute_basis
+from modal_core.modes.interpolate import interpolation_matrix
 
 
 def test_mode_count_is_one_plus_five_per_part_for_every_letter_and_face(bank_bases):
@@ -194,7 +194,7 @@ def test_summary_is_complete(k_basis):
 
 
 def test_letters_in_table_cover_alphabet():
-    from modal_core.parts import part_table
+    from modal_core.geometry.parts import part_table
     table = part_table()
     assert set(string.ascii_uppercase) <= set(table)
     assert sum(len(table[c]) for c in string.ascii_uppercase) == 75

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from modal_core.drive import MAX_EXPRESSION, Drive, phase_groups, still_drive
+from modal_core.drive.periodic import MAX_EXPRESSION, Drive, phase_groups, still_drive
 
 
 def random_drive(n_modes=16, n_groups=4, seed=0):

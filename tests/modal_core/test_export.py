@@ -11,15 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modal_core.curve_modes import modal_curve
+from modal_core.drive.presets import preset_drive
 from modal_core.export import ExportError, GlyphFrames, frame_loop, write_lottie, write_svg
 from modal_core.export.frames import key_frames, simplified
 from modal_core.export.lottie import lottie_document
 from modal_core.export.sources import curve_frames, result_frames
 from modal_core.export.svg import svg_text
-from modal_core.glyph import load_glyph
-from modal_core.presets import preset_drive
-from modal_core.typefaces import default_font
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import default_font
+from modal_core.modes.curve_modes import modal_curve
 from sds_backend import protocol
 from tests.players.players import ink_of, iou, reference_ink, rlottie_frames
 

@@ -6,12 +6,12 @@ where browsers interpolate the keys' points (each key has the same commands)."""
 import numpy as np
 import pytest
 
-from modal_core.curve_modes import modal_curve
+from modal_core.drive.presets import preset_drive
 from modal_core.export import GlyphFrames, Loop, frame_loop, write_lottie, write_svg
-from modal_core.glyph import load_glyph
-from modal_core.presets import preset_drive
-from modal_core.typefaces import default_font
 from modal_core.export.sources import curve_frames
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import default_font
+from modal_core.modes.curve_modes import modal_curve
 from tests.players.players import chromium_frames, ink_of, iou, lottie_schema_errors, reference_ink, rlottie_frames
 
 FRAMES, FPS, SIZE = 16, 24.0, 400

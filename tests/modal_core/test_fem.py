@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import triangle
 
-from modal_core.fem import (lumped_vertex_mass, plane_stress_elasticity, rigid_fields, stiffness_matrix)
+from modal_core.modes.fem import lumped_vertex_mass, plane_stress_elasticity, rigid_fields, stiffness_matrix
 
 
 @pytest.fixture(scope="module")

@@ -3,11 +3,11 @@ import warnings
 import numpy as np
 import pytest
 
-from modal_core.basis import compute_basis
-from modal_core.glyph import load_glyph
-from modal_core.presets import PRESETS, preset_drive
-from modal_core.stored import StoredBasis
-from modal_core.typefaces import default_font
+from modal_core.blender_side.stored import StoredBasis
+from modal_core.drive.presets import PRESETS, preset_drive
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import default_font
+from modal_core.modes.basis import compute_basis
 
 
 @pytest.fixture(scope="module")

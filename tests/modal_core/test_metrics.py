@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from modal_core.drive import Drive, phase_groups
+from modal_core.drive.periodic import Drive, phase_groups
 from modal_core.metrics.clip import Clip, ClipError, load_clip
 from modal_core.metrics.motion import motion_metrics
 from modal_core.metrics.report import driven_clip, free_coefficients

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modal_core.drive import Drive, phase_groups
-from modal_core.glyph import load_glyph
+from modal_core.drive.periodic import Drive, phase_groups
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import typeface
 from modal_core.metrics.__main__ import main as metrics_main
 from modal_core.metrics.bank import BankError
 from modal_core.metrics.clip import Clip, load_clip
@@ -17,7 +18,6 @@ from modal_core.metrics.evaluate import evaluate_clip
 from modal_core.metrics.matcher import PIECES_PER_SEGMENT, bank_accuracy, ink_mask, reads_as_letter, templates
 from modal_core.metrics.report import driven_clip
 from modal_core.metrics.stroke import letter_stroke_widths, moves_bar
-from modal_core.typefaces import typeface
 
 ROOT = Path(__file__).resolve().parents[2]
 TIMES = np.arange(16) / 16

@@ -6,10 +6,10 @@ import pytest
 from fontTools.ttLib import TTFont
 
 from modal_core import FontError, Outline, OutlineError, filled_region, load_glyph
-from modal_core import outline as outline_module
-from modal_core.mesh import mesh_region
-from modal_core.outline import polygons_of, shoelace_area
-from modal_core.typefaces import default_font, typeface, typeface_bank
+from modal_core.geometry import outline as outline_module
+from modal_core.geometry.mesh import mesh_region
+from modal_core.geometry.outline import polygons_of, shoelace_area
+from modal_core.geometry.typefaces import default_font, typeface, typeface_bank
 
 
 def test_bank_has_twelve_families_of_both_outline_kinds_with_licences():
@@ -68,7 +68,7 @@ def square(x0, y0, size, clockwise=False):
     pts = np.array([[x0, y0], [x0 + size, y0], [x0 + size, y0 + size], [x0, y0 + size]], float)
     if clockwise:
         pts = pts[::-1]
-    from modal_core.outline import line_to_cubic
+    from modal_core.geometry.outline import line_to_cubic
     return np.stack([line_to_cubic(pts[i], pts[(i + 1) % 4]) for i in range(4)])
 
 
@@ -142,7 +142,7 @@ def test_non_finite_coordinates():
 
 
 def test_degenerate_outline_on_a_line():
-    from modal_core.outline import line_to_cubic
+    from modal_core.geometry.outline import line_to_cubic
     flat = np.stack([line_to_cubic([0, 0], [5, 0]), line_to_cubic([5, 0], [0, 0])])
     with pytest.raises(OutlineError, match="no area"):
         Outline([flat]).canvas_transform()
@@ -155,7 +155,7 @@ def test_absurd_scale(size):
 
 
 def polygon(points):
-    from modal_core.outline import line_to_cubic
+    from modal_core.geometry.outline import line_to_cubic
     pts = np.asarray(points, float)
     return np.stack([line_to_cubic(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))])
 

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import shapely
 
-from modal_core.basis import compute_basis
-from modal_core.glyph import load_glyph, load_glyphs
-from modal_core.mesh import mesh_region
-from modal_core.parts import part_table, partition
-from modal_core.typefaces import default_font, typeface
+from modal_core.geometry.glyph import load_glyph, load_glyphs
+from modal_core.geometry.mesh import mesh_region
+from modal_core.geometry.parts import part_table, partition
+from modal_core.geometry.typefaces import default_font, typeface
+from modal_core.modes.basis import compute_basis
 
 CHARACTERS = string.ascii_lowercase + string.digits
 FACES = ["dejavu_sans", "liberation_serif", "lobster_two", "jetbrains_mono"]

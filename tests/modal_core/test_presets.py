@@ -3,13 +3,13 @@ import warnings
 import numpy as np
 import pytest
 
-from modal_core.curve_modes import modal_curve
-from modal_core.drive import A_MAX, phase_groups
-from modal_core.glyph import load_glyph
+from modal_core.blender_side.stored import StoredBasis
+from modal_core.drive.periodic import A_MAX, phase_groups
+from modal_core.drive.presets import MAX_BOOST, PRESETS, amplitude_for_peak, preset_drive
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import default_font
 from modal_core.metrics.smoothness import smoothness, stroke_width_rates
-from modal_core.presets import MAX_BOOST, PRESETS, amplitude_for_peak, preset_drive
-from modal_core.stored import StoredBasis
-from modal_core.typefaces import default_font
+from modal_core.modes.curve_modes import modal_curve
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -27,7 +27,7 @@ def test_every_preset_is_a_seamless_bounded_loop(k_basis, name):
 
 def test_peak_share_inverts_the_tanh():
     a = amplitude_for_peak(0.5, 20.7, 3)
-    from modal_core.drive import Drive
+    from modal_core.drive.periodic import Drive
     d = Drive([[a, 0, 0]], [0.0], [0])
     assert d.coefficients(np.linspace(0, 1, 401)).max() == pytest.approx(0.5 * 20.7, rel=1e-4)
     with pytest.raises(ValueError):

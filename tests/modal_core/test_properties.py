@@ -5,9 +5,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from modal_core.basis import compute_basis
 from modal_core.errors import ModalCoreError
-from modal_core.outline import Outline, line_to_cubic
+from modal_core.geometry.outline import Outline, line_to_cubic
+from modal_core.modes.basis import compute_basis
 
 
 def star_polygon(radii, phase, centre=(0.0, 0.0), clockwise=False):

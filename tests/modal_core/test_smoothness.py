@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from modal_core.curve_modes import modal_curve
-from modal_core.glyph import load_glyph
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.typefaces import default_font
 from modal_core.metrics.smoothness import RATE_STEP, DrawnRest, smoothness, stroke_width_rates
-from modal_core.typefaces import default_font
+from modal_core.modes.curve_modes import modal_curve
 
 
 @pytest.fixture(scope="module", params=["O", "K", "S", "R"])

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from modal_core.stored import StoredBasis
+from modal_core.blender_side.stored import StoredBasis
 
 
 def test_record_round_trip(k_basis):

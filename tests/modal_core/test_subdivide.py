@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from modal_core.outline import Outline, line_to_cubic
-from modal_core.subdivide import (ELEMENT_FRACTION, control_polygon_length, element_size, flatness,
-                                  resolution_after, split_cubic, subdivide_to_length)
+from modal_core.geometry.outline import Outline, line_to_cubic
+from modal_core.geometry.subdivide import (ELEMENT_FRACTION, control_polygon_length, element_size, flatness,
+                                           resolution_after, split_cubic, subdivide_to_length)
 
 
 def cubic_points(segments, t):
@@ -41,8 +41,8 @@ def test_subdivision_keeps_the_curve_and_bounds_the_length():
 
 
 def test_k_gets_a_segment_per_half_element(k_basis):
-    from modal_core.glyph import load_glyph
-    from modal_core.typefaces import default_font
+    from modal_core.geometry.glyph import load_glyph
+    from modal_core.geometry.typefaces import default_font
     outline = load_glyph(default_font(), "K")
     h = element_size(k_basis.mesh)
     assert 4 < h < 15  # px on the canvas

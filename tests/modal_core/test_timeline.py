@@ -1,8 +1,8 @@
 import numpy as np
 
-from modal_core.drive import Drive
-from modal_core.timeline import (A_MAX_LIMIT, KEY_REACH, SLIDER_CAP, SLIDER_LIMIT, key_units, loop_frames_closed,
-                                 slider_expressions, slider_ranges, slider_values)
+from modal_core.drive.periodic import Drive
+from modal_core.drive.timeline import (A_MAX_LIMIT, KEY_REACH, SLIDER_CAP, SLIDER_LIMIT, key_units, loop_frames_closed,
+                                       slider_expressions, slider_ranges, slider_values)
 
 
 def random_drive(seed=0):

@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 
 from modal_core import title as title_module
-from modal_core.curve_modes import modal_curve
 from modal_core.errors import TitleError
-from modal_core.glyph import load_glyph
-from modal_core.outline import Outline
+from modal_core.geometry.glyph import load_glyph
+from modal_core.geometry.outline import Outline
+from modal_core.geometry.typefaces import default_font
+from modal_core.modes.curve_modes import modal_curve
 from modal_core.title import glyph_clusters, glyph_curves, splines_by_cluster, stagger_offsets
-from modal_core.typefaces import default_font
 
 
 def test_glyphs_skip_white_space_and_keep_combining_marks_with_their_letter():

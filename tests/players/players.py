@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from modal_core.export.frames import Loop
-from modal_core.outline import filled
+from modal_core.geometry.outline import filled
 
 HERE = Path(__file__).resolve().parent
 CHROMIUM = Path("/usr/bin/chromium")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from modal_core.drive import Drive
+from modal_core.drive.periodic import Drive
 from sds_backend import protocol
 from sds_backend.jobs import make_job
 from sds_backend.optimize import ModalOptimization

@@ -21,8 +21,8 @@ from sds_backend.__main__ import main
 from sds_backend.batch.execute import run_batch_job
 from sds_backend.batch.sheet import CELL, LABEL
 from sds_backend.batch.spec import BATCH_FILE, read_batch
-from tests.sds_backend.test_faults import ENV, folder_bytes
 from tests.sds_backend.test_backend import ROOT
+from tests.sds_backend.test_faults import ENV, folder_bytes
 
 FRAMES = 8
 SPEC = """

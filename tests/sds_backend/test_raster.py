@@ -8,11 +8,11 @@ import shapely
 import torch
 
 from modal_core import Outline, filled_region, load_glyph
-from modal_core.outline import line_to_cubic
-from sds_backend.bench import default_font_path, wobbling_frames
+from modal_core.geometry.outline import line_to_cubic
 from sds_backend import raster
-from sds_backend.raster import (PIECES_PER_SEGMENT, RasterError, Topology, composite, coverage,
-                                flatten_cubics, frames_from_outlines)
+from sds_backend.bench import default_font_path, wobbling_frames
+from sds_backend.raster import (PIECES_PER_SEGMENT, RasterError, Topology, composite, coverage, flatten_cubics,
+                                frames_from_outlines)
 
 SIZE = 320
 LETTERS = "ABOQK"

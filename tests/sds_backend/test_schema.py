@@ -15,7 +15,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from modal_core.basis import MAX_EIGENMODES_PER_PART
+from modal_core.modes.basis import MAX_EIGENMODES_PER_PART
 from sds_backend import protocol
 from sds_backend.jobs import make_job
 from sds_backend.optimize import ModalOptimization

@@ -9,7 +9,7 @@ import numpy as np
 from fontTools.pens.basePen import BasePen
 from fontTools.ttLib import TTFont, TTLibError
 
-from .errors import FontError
+from ..errors import FontError
 from .outline import Outline, line_to_cubic, quadratic_to_cubic
 
 

@@ -20,7 +20,7 @@ class Typeface:
 
 @lru_cache(maxsize=1)
 def typeface_bank() -> tuple[Typeface, ...]:
-    fonts = Path(str(resources.files(__package__).joinpath("fonts")))
+    fonts = Path(str(resources.files(__package__.rpartition(".")[0]).joinpath("fonts")))
     entries = json.loads((fonts / "bank.json").read_text())
     return tuple(Typeface(e["family"], e["slug"], fonts / e["file"], e["construction"], e["outlines"], e["licence"])
                  for e in entries)

@@ -17,9 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ..geometry.outline import GLYPH_HEIGHT
+from ..geometry.parts import mesh_pieces
 from .fem import lumped_vertex_area
-from .outline import GLYPH_HEIGHT
-from .parts import mesh_pieces
 
 JOINT_CORE = 0.25  # a joint is where w_p·w_q is above this share of its peak
 MIN_JOINT_VERTICES = 3

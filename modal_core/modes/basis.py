@@ -22,15 +22,15 @@ import numpy as np
 import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
-from .drive import phase_groups
+from ..drive.periodic import phase_groups
+from ..errors import ModalCoreError
+from ..geometry.mesh import Mesh, mesh_region
+from ..geometry.outline import CanvasTransform, Outline, filled_region
+from ..geometry.parts import Partition, partition
 from .eigen import ZERO_EIGENVALUE, relative_residuals, shift_scale, softest_modes
-from .errors import ModalCoreError
 from .fem import lumped_vertex_mass, rigid_fields, stiffness_matrix
 from .interpolate import interpolation_matrix
 from .joints import Joints, find_joints
-from .mesh import Mesh, mesh_region
-from .outline import CanvasTransform, Outline, filled_region
-from .parts import Partition, partition
 
 PENALTY_FACTOR = 10.0  # μ = 10 · mean(diag K)
 RIGID_KINDS = ("move_x", "move_y", "rotate")

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .drive import A_MAX, Drive
-from .outline import GLYPH_HEIGHT
+from ..geometry.outline import GLYPH_HEIGHT
+from .periodic import A_MAX, Drive
 
 KEY_REACH = 0.08 * GLYPH_HEIGHT  # canvas px that a mode's farthest point travels at slider 1
 A_MAX_LIMIT = A_MAX  # the largest a_max a Blender drive may use (px of α)

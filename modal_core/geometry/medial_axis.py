@@ -17,7 +17,7 @@ import shapely
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Voronoi, cKDTree
 
-from .errors import OutlineError
+from ..errors import OutlineError
 from .mesh import region_rings, resample_ring, ring_length
 
 SAMPLE_SPACING = 2.0  # px between boundary samples on the 320 px canvas

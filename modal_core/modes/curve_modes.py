@@ -18,11 +18,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..drive.timeline import key_units
+from ..geometry.outline import CanvasTransform, Outline
+from ..geometry.subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .basis import BasisOptions, ModalBasis, compute_basis
 from .interpolate import FLAT, spread_pinv, windowed_moments
-from .outline import CanvasTransform, Outline
-from .subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
-from .timeline import key_units
 
 SMOOTHING = 5.0  # Gaussian σ along the contour, in mesh elements (3: mean E 16° over the bank, 7: 6° but Articulated −12 % and strokes change more)
 
@@ -134,7 +134,7 @@ class ModalCurve:
     def stroke_rates(self) -> np.ndarray:
         """`metrics.smoothness.stroke_width_rates` of this curve, measured once."""
         if "stroke_rates" not in self.measured:
-            from .metrics.smoothness import stroke_width_rates
+            from ..metrics.smoothness import stroke_width_rates
             self.measured["stroke_rates"] = stroke_width_rates(self)
         return self.measured["stroke_rates"]
 
@@ -171,7 +171,7 @@ def _sample_counts(rest: Outline, to_canvas) -> list[np.ndarray]:
 def drawn_rest(rest: Outline, to_canvas):
     """An outline (source units) read densely for `metrics.smoothness`: its samples, at most
     SAMPLE_SPACING canvas px apart, and its corners."""
-    from .metrics.smoothness import DrawnRest
+    from ..metrics.smoothness import DrawnRest
     counts = _sample_counts(rest, to_canvas)
     return DrawnRest([to_canvas(sample_contour(c, n)) for c, n in zip(rest.contours, counts)],
                      sample_corners(rest, counts), rest.fill_rule)

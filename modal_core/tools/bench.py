@@ -1,6 +1,6 @@
 """Benchmark: per-stage time of the full basis for all 26 letters of two faces.
 
-`python -m modal_core.bench [--faces dejavu_sans,liberation_serif] [--repeat 5] [--json]`
+`python -m modal_core.tools.bench [--faces dejavu_sans,liberation_serif] [--repeat 5] [--json]`
 Each letter is solved `repeat` times and the median per stage is reported (shared machines are
 noisy). Goals (2-core CPU): median 4-part letter under 50 ms, a face's whole alphabet under 2 s.
 """
@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
-from .basis import compute_basis
-from .glyph import load_glyph
-from .typefaces import typeface
+from ..geometry.glyph import load_glyph
+from ..geometry.typefaces import typeface
+from ..modes.basis import compute_basis
 
 STAGES = ("outline", "mesh", "fem", "parts", "whole_eigen", "part_eigen", "orthogonalize")
 COLUMNS = ("font", *STAGES, "total")  # total = the basis from a loaded outline (font reading apart)
@@ -39,7 +39,7 @@ def bench_face(slug: str, repeat: int) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m modal_core.bench", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m modal_core.tools.bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--faces", default="dejavu_sans,liberation_serif")
     parser.add_argument("--repeat", type=int, default=5)

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .basis import ModalBasis, ModeInfo
-from .curve_modes import ModalCurve, modal_curve
-from .joints import Joints, find_joints
-from .outline import CanvasTransform, Outline
-from .parts import PART_COLOURS
+from ..geometry.outline import CanvasTransform, Outline
+from ..geometry.parts import PART_COLOURS
+from ..modes.basis import ModalBasis, ModeInfo
+from ..modes.curve_modes import ModalCurve, modal_curve
+from ..modes.joints import Joints, find_joints
 
 RECORD_VERSION = 2  # 2: the solved modes, per-mode key units and the optimizer's amplitude map
 

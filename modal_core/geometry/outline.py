@@ -14,7 +14,7 @@ import shapely
 from shapely.geometry import LineString, Polygon
 from shapely.ops import polygonize, unary_union
 
-from .errors import OutlineError
+from ..errors import OutlineError
 
 CANVAS_SIZE = 320.0
 GLYPH_HEIGHT = 192.0  # the anchors set a letter about 192 px tall on the 320 px canvas

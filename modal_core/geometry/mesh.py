@@ -16,7 +16,7 @@ import triangle
 from scipy.ndimage import gaussian_filter1d
 from shapely.geometry import Polygon
 
-from .errors import OutlineError
+from ..errors import OutlineError
 from .outline import polygons_of, touching_point
 
 BOUNDARY_POINTS = 48

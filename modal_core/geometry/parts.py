@@ -22,8 +22,8 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
-from .errors import ModalCoreError
-from .fem import lumped_vertex_area, scalar_laplacian
+from ..errors import ModalCoreError
+from ..modes.fem import lumped_vertex_area, scalar_laplacian
 from .medial_axis import MedialAxis, medial_axis
 from .mesh import Mesh
 
@@ -45,7 +45,7 @@ class PartSpec:
 
 @lru_cache(maxsize=1)
 def part_table() -> dict[str, tuple[PartSpec, ...]]:
-    data = json.loads(resources.files(__package__).joinpath("data/parts.json").read_text())
+    data = json.loads(resources.files(__package__.rpartition(".")[0]).joinpath("data/parts.json").read_text())
     return {letter: tuple(PartSpec(p["name"], tuple(p["seed"]), float(p["joint_band"]), bool(p.get("optional", False)))
                           for p in parts)
             for letter, parts in data["letters"].items()}

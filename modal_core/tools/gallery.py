@@ -13,10 +13,10 @@ from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path  # noqa: E402
 
-from .basis import ModalBasis  # noqa: E402
-from .curve_modes import ModalCurve  # noqa: E402
-from .outline import CANVAS_SIZE  # noqa: E402
-from .parts import PART_COLOURS  # noqa: E402
+from ..geometry.outline import CANVAS_SIZE
+from ..geometry.parts import PART_COLOURS
+from ..modes.basis import ModalBasis
+from ..modes.curve_modes import ModalCurve
 
 SHOWN_SLIDER = 1.0  # each mode is shown with its slider at ±this
 FRAME_STEP = 0.92  # of the canvas between a motion sheet's frames: a wide W (272 px) does not touch its neighbour

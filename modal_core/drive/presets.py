@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linprog
 
-from .drive import A_MAX, HARMONICS, Drive, phase_groups
-from .joints import Joints
-from .metrics.smoothness import RATE_STEP
+from ..metrics.smoothness import RATE_STEP
+from ..modes.joints import Joints
+from .periodic import A_MAX, HARMONICS, Drive, phase_groups
 
 PRESETS = {
     "sway": "Every part tilts together and the letter bends, like a reed in the wind",

@@ -1,0 +1,1 @@
+"""Tools: the mode gallery and the per-stage benchmark."""
