@@ -42,12 +42,12 @@ def keep_strokes(drive: Drive, modes, rates: np.ndarray) -> Drive:
 
     `rates` (2, P, n_modes) are each stroke's width change per px of α, for α > 0 and α < 0
     (`stroke_width_rates`); the change a drive makes is read as Σ_m rates_pm α_m(t) over the loop,
-    with the rate of α_m(t)'s sign (a factor keeps the sign). First each mode gets a factor in
-    [0, 1]: the linear program that keeps the change within the budget at every stroke and time
-    and the most motion (each mode's RMS α times its factor). Then the modes it left whole share
-    one factor above 1 that plays what the others gave up, as far as the budget allows. The rigid
-    modes share one factor throughout: the joints' constraint is linear, so the rigid motion
-    scaled keeps every joint together still."""
+    with the rate of α_m(t)'s sign (a factor keeps the sign). One linear program gives each mode a
+    factor from 0 up to MAX_BOOST (and no further than the α its rates were read over): within the
+    budget at every stroke and time, the total motion (each mode's RMS α times its factor) at most
+    the design's, and as much of it as that allows, so what a straining mode gives up goes to modes
+    that strain little. The rigid modes share one factor: the joints' constraint is linear, so the
+    rigid motion scaled keeps every joint together still."""
     alpha = drive.coefficients(drive.loop_times(BUDGET_TIMES))
     rigid = np.array([m.layer == "rigid" for m in modes])
     moving = np.abs(drive.amplitudes).sum(axis=1) > 0
