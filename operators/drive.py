@@ -23,15 +23,18 @@ def fill_preset(obj, preset: str, seed: int, strength: float) -> None:
     letter.preset, letter.seed, letter.strength = preset, seed, strength
 
 
-class MKT_OT_apply_preset(ModalCurveOperator, bpy.types.Operator):
-    """Fill the drive with a preset motion and play it"""
-    bl_idname = "mkt.apply_preset"
-    bl_label = "Apply Preset"
-
+class PresetFields:
+    """A preset operator's settings, shared by a letter's and a title's."""
     preset: EnumProperty(name="Preset", items=preset_items())
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=MAX_STRENGTH,
                             description="How far the preset moves: 1 as designed")
+
+
+class MKT_OT_apply_preset(PresetFields, ModalCurveOperator, bpy.types.Operator):
+    """Fill the drive with a preset motion and play it"""
+    bl_idname = "mkt.apply_preset"
+    bl_label = "Apply Preset"
 
     def invoke(self, context, event):
         letter = modal_object(context).modal_letter

@@ -6,11 +6,10 @@ was; the stagger is each glyph's Offset (`modal_core.title.stagger`).
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty
 
-from ..modal_core.drive.presets import MAX_STRENGTH
 from ..modal_core.title import stagger_offsets
 from . import animation
-from .drive import fill_preset
-from .properties import direction_items, preset_items
+from .drive import PresetFields, fill_preset
+from .properties import direction_items
 from .render import frame_letters
 from .title import TITLE_DRIVE, drive_fingerprint, glyphs_of, is_overridden, title_of, title_problem
 
@@ -36,15 +35,10 @@ class TitleOperator:
         return self.apply(context, title, glyphs_of(title))
 
 
-class MKT_OT_apply_title_preset(TitleOperator, bpy.types.Operator):
+class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator):
     """Fill every glyph's drive with the preset, staggered through the title, and play it"""
     bl_idname = "mkt.apply_title_preset"
     bl_label = "Apply to Title"
-
-    preset: EnumProperty(name="Preset", items=preset_items())
-    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
-    strength: FloatProperty(name="Strength", default=1.0, min=0.0, max=MAX_STRENGTH,
-                            description="How far the preset moves: 1 as designed")
     stagger: FloatProperty(name="Stagger", default=0.5, min=0.0, max=4.0,
                            description="0 all glyphs in step, 1 the wave covers one loop")
     direction: EnumProperty(name="Direction", items=direction_items())

@@ -1,9 +1,9 @@
 """Blender panels: the sidebar tab, the Show Parts viewport overlay and the status bar's job progress."""
 import bpy
 
-from . import overlay, sidebar, status, title_prompt
+from . import overlay, sidebar, status
 
-classes = sidebar.classes + title_prompt.classes
+classes = sidebar.classes
 
 
 def register():

@@ -77,13 +77,17 @@ class MKT_PT_letter(_Sidebar, bpy.types.Panel):
                                   "renamed): press Compute Modes again", icon='ERROR')
 
 
-class MKT_PT_title(_Sidebar, bpy.types.Panel):
-    """The title the active object is (its empty) or is a glyph of: one drive for all its glyphs."""
-    bl_label = "Title"
+class _TitlePanel(_Sidebar):
+    """Shown while a title or one of its glyphs is active."""
 
     @classmethod
     def poll(cls, context):
         return title_of(context.active_object) is not None
+
+
+class MKT_PT_title(_TitlePanel, bpy.types.Panel):
+    """The title the active object is (its empty) or is a glyph of: one drive for all its glyphs."""
+    bl_label = "Title"
 
     def draw(self, context):
         layout = self.layout
@@ -117,6 +121,26 @@ class MKT_PT_title(_Sidebar, bpy.types.Panel):
         row.operator("mkt.bake_title", icon='KEYFRAME')
         row.operator("mkt.unbake_title", icon='DRIVER')
         layout.operator("mkt.setup_title_render", icon='CAMERA_DATA')
+
+
+class MKT_PT_title_prompt(_TitlePanel, bpy.types.Panel):
+    """The title's Animate from Prompt: one caption for every glyph, one progress bar for the run."""
+    bl_label = "Animate from Prompt"
+    bl_parent_id = "MKT_PT_title"
+
+    def draw(self, context):
+        layout = self.layout
+        title = title_of(context.active_object)
+        draw_job(layout, tasks.title_job_of(title), "mkt.animate_title_from_prompt", "Animate Title from Prompt…",
+                 "mkt.cancel_title_prompt", "mkt.resume_title_prompt")
+        records = [obj.modal_letter.prompt for obj in glyphs_of(title)]
+        if records and all(record.job_dir for record in records):
+            record = records[0]
+            box = layout.box()
+            wrapped_label(box, f"“{record.caption}”", icon='TEXT')
+            box.label(text=f"{record.steps} steps, seeds {record.seed}–{records[-1].seed}, {record.frames} frames"
+                           f"{', frozen shape' if record.frozen_shape else ''}")
+            box.label(text=record.model, icon='OUTLINER_DATA_LIGHTPROBE')
 
 
 class MKT_PT_modes(_IntactSubpanel, bpy.types.Panel):
@@ -194,24 +218,30 @@ def wrapped_label(layout, text: str, icon: str = 'NONE', width: int = 42) -> Non
         col.label(text=line, icon=icon if i == 0 else 'BLANK1')
 
 
+def draw_job(layout, job, start: str, start_text: str, cancel: str, resume: str) -> None:
+    """A letter's or a title's Animate from Prompt job: its progress and `cancel` while it runs,
+    else `start`, the last run's message and `resume`; the latest preview."""
+    if job is not None and job.live:
+        layout.progress(factor=job.fraction, type='BAR', text=job.progress_text)
+        layout.operator(cancel, icon='CANCEL')
+    else:
+        layout.operator(start, text=start_text, icon='SHADERFX')
+        if job is not None:
+            wrapped_label(layout, job.message, icon='ERROR' if job.status == tasks.FAILED else 'INFO')
+            if job.resumable:
+                layout.operator(resume, icon='PLAY')
+    if job is not None and job.preview is not None:
+        layout.template_icon(icon_value=job.preview.icon_id, scale=8.0)
+
+
 class MKT_PT_prompt(_ModalSubpanel, bpy.types.Panel):
     bl_label = "Animate from Prompt"
 
     def draw(self, context):
         layout = self.layout
         obj = modal_object(context)
-        job = tasks.job_of(obj)
-        if job is not None and job.live:
-            layout.progress(factor=job.fraction, type='BAR', text=job.progress_text)
-            layout.operator("mkt.cancel_prompt", icon='CANCEL')
-        else:
-            layout.operator("mkt.animate_from_prompt", text="Animate from Prompt…", icon='SHADERFX')
-            if job is not None:
-                wrapped_label(layout, job.message, icon='ERROR' if job.status == tasks.FAILED else 'INFO')
-                if job.resumable:
-                    layout.operator("mkt.resume_prompt", icon='PLAY')
-        if job is not None and job.preview is not None:
-            layout.template_icon(icon_value=job.preview.icon_id, scale=8.0)
+        draw_job(layout, tasks.job_of(obj), "mkt.animate_from_prompt", "Animate from Prompt…", "mkt.cancel_prompt",
+                 "mkt.resume_prompt")
         record = obj.modal_letter.prompt
         if record.job_dir:
             box = layout.box()
@@ -239,6 +269,7 @@ class MKT_PT_render(_ModalSubpanel, bpy.types.Panel):
 classes = (
     MKT_PT_letter,
     MKT_PT_title,
+    MKT_PT_title_prompt,
     MKT_PT_modes,
     MKT_PT_drive,
     MKT_PT_drive_amplitudes,
