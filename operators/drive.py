@@ -1,13 +1,28 @@
 """Play the modes: presets, Apply/Remove Drive (sine drivers), Bake/Unbake (keyframes)."""
 import bpy
+import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty
 
 from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.drive.periodic import phase_groups
 from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS, preset_drive
+from ..modal_core.metrics.smoothness import StrokeCheck
 from . import animation
+from .letter import BLENDER_FILL_RULE, key_points
 from .modes import ModalCurveOperator, modal_object
 from .properties import preset_items
+
+
+def stroke_check(obj, stored: StoredBasis) -> StrokeCheck:
+    """The letter's strokes as Blender draws them: its Basis key, and each mode's key per px of α."""
+    blocks = obj.data.shape_keys.key_blocks
+    rest = key_points(obj.data.shape_keys.reference_key)[:, :, :2]  # (co, left, right) × points × xy
+    moved = np.stack([key_points(blocks[mode.key])[:, :, :2] for mode in obj.modal_letter.modes], axis=-1)
+    per_alpha = (moved - rest[..., None]) / stored.key_units
+    bounds = np.cumsum([0, *(len(spline.bezier_points) for spline in obj.data.splines)])
+    spans = list(zip(bounds[:-1], bounds[1:]))
+    return StrokeCheck([tuple(rest[:, a:b]) for a, b in spans], [tuple(per_alpha[:, a:b]) for a, b in spans],
+                       stored.transform, BLENDER_FILL_RULE)
 
 
 def fill_preset(obj, preset: str, seed: int, strength: float) -> None:
@@ -16,9 +31,9 @@ def fill_preset(obj, preset: str, seed: int, strength: float) -> None:
     # Drivers off first, so filling the settings does not rewrite them at every field.
     animation.stop(obj)
     stored = StoredBasis.from_record(letter["basis"])
-    # parts turn without coming apart, and no stroke thins or swells past its budget
+    # parts turn without coming apart, and no stroke thins or swells past its budget as drawn
     drive = preset_drive(preset, letter.modes, a_max=letter.a_max, seed=seed, strength=strength,
-                         joints=stored.joints(), strokes=stored.stroke_rates)
+                         joints=stored.joints(), strokes=stored.stroke_rates, check=stroke_check(obj, stored))
     animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
     letter.preset, letter.seed, letter.strength = preset, seed, strength
 

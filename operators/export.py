@@ -18,11 +18,10 @@ from ..modal_core.export import ExportError, GlyphFrames, frame_loop, write_lott
 from ..modal_core.export.frames import DEFAULT_SIZE, DEFAULT_TOLERANCE, srgb_from_linear, writable_target
 from ..modal_core.geometry.outline import Outline
 from . import animation
-from .letter import _spline_arrays, is_modal_curve
+from .letter import BLENDER_FILL_RULE, _spline_arrays, is_modal_curve
 from .title import glyphs_of
 
 NOTHING_SELECTED = "Select one or more modal letters (curves made by Compute Modes) to export"
-BLENDER_FILL_RULE = "evenodd"  # what Blender's own 2D fill does with nested contours
 NO_MATERIAL_INK = (0.0, 0.0, 0.0)
 
 

@@ -25,6 +25,7 @@ from ..modal_core.title import GlyphCluster, glyph_clusters, splines_by_cluster
 # A Unicode noncharacter: no font maps it, so Blender draws what the font draws for a missing glyph.
 NONCHARACTER = "\uffff"
 BASIS_KEY = "Basis"
+BLENDER_FILL_RULE = "evenodd"  # what Blender's own 2D fill does with nested contours
 BEZIER_ATTRIBUTES = ("co", "handle_left", "handle_right")  # the order of every per-point array here
 OUTDATED = ("'{name}' was computed by an older version of this extension (its sliders meant other sizes): "
             "press Compute Modes again")
@@ -107,7 +108,7 @@ def text_glyphs(text, depsgraph) -> list[tuple[GlyphCluster, Outline]]:
                               f"(U+{ord(cluster.letter[0]):04X}); Blender shows its placeholder instead. "
                               "Choose another font or replace that character")
         outline = Outline.from_bezier_points(
-            own, fill_rule="evenodd",  # what Blender's own 2D fill does with nested contours
+            own, fill_rule=BLENDER_FILL_RULE,
             source={"font": text.data.font.filepath, "char": cluster.letter})
         # where contours overlap (the built-in font's Q, Ж, €, Σ…) read them as Blender's fill drew them,
         # or as the font means them where that drawing pinches the ink to nothing

@@ -25,6 +25,8 @@ GAIT_SCALE = {"rigid": 0.06, "whole": 0.1, "local": 0.08}  # peak share per laye
 # The issue's bar is 0.2; summing the modes' rates reads a whole drive's widths to within a few %
 WIDTH_BUDGET = 0.12
 MAX_BOOST = 2.2  # a mode plays at most this many times its designed size to make up for others
+WIDTH_BAR = 0.19  # what a drive's drawn strokes are held to, checked (the issue's 20 %, with a margin)
+CHECK_HALVINGS = 6  # bisection steps of the drive's size when the check finds a stroke past WIDTH_BAR
 BUDGET_TIMES = 32  # loop times the budget is checked at (the report's clips have 16 frames)
 MAX_STRENGTH = 4.0  # the largest preset peak (0.2 of a_max) stays below a_max at this strength
 
@@ -73,13 +75,38 @@ def keep_strokes(drive: Drive, modes, rates: np.ndarray) -> Drive:
     return Drive(drive.amplitudes * factor[:, None], drive.phases, drive.phase_group, a_max=drive.a_max)
 
 
+def within_bar(drive: Drive, check) -> Drive:
+    """`drive`, played smaller as a whole where the curve as drawn (`check`, a StrokeCheck) still
+    changes a stroke's width past WIDTH_BAR: the budget sums the modes' rates linearly, which in a
+    few drives misjudges a stroke by up to ~10 points. One factor for every mode keeps the joints
+    together and the motion's shape; the largest one within the bar, by bisection."""
+    times = drive.loop_times(BUDGET_TIMES)
+
+    def scaled(factor):
+        return Drive(drive.amplitudes * factor, drive.phases, drive.phase_group, a_max=drive.a_max,
+                     speed=drive.speed)
+
+    if check.width_change(drive.coefficients(times)) <= WIDTH_BAR:
+        return drive
+    low, high = 0.0, 1.0
+    for _ in range(CHECK_HALVINGS):
+        middle = (low + high) / 2
+        if check.width_change(scaled(middle).coefficients(times)) <= WIDTH_BAR:
+            low = middle
+        else:
+            high = middle
+    return scaled(low)
+
+
 def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonics: int = HARMONICS,
-                 strength: float = 1.0, joints: Joints | None = None, strokes: np.ndarray | None = None) -> Drive:
+                 strength: float = 1.0, joints: Joints | None = None, strokes: np.ndarray | None = None,
+                 check=None) -> Drive:
     """The drive for preset `name` on these modes (ModeInfo-like: .part, .kind, .layer); `strength`
     scales every peak (1 is the preset as designed). With the letter's `joints` (its basis's
     `joints()`), the parts' turns and shifts keep every joint together (`Joints.keep_together`);
     with its `strokes` (`StoredBasis.stroke_rates`, `stroke_width_rates`), no stroke's width
-    changes by more than WIDTH_BUDGET (`keep_strokes`)."""
+    changes by more than WIDTH_BUDGET (`keep_strokes`); with the curve's `check` (a StrokeCheck),
+    the drawn strokes are held within WIDTH_BAR (`within_bar`)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     if harmonics < 3:
@@ -128,4 +155,6 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
     if joints is not None:
         amplitudes = joints.keep_together(amplitudes, phases[group])
     drive = Drive(amplitudes, phases, group, a_max=a_max)
-    return keep_strokes(drive, modes, strokes) if strokes is not None else drive
+    if strokes is not None:
+        drive = keep_strokes(drive, modes, strokes)
+    return within_bar(drive, check) if check is not None else drive

@@ -80,6 +80,38 @@ class DrawnRest:
         self._pairs, self._sides, self._rest_widths = read_strokes(self.contours, self.corners, self.fill_rule)
 
 
+class StrokeCheck:
+    """This report's stroke width change (`Smoothness.stroke_width_change`, the same samples, pairs
+    and sides) for any α of a curve's modes, cheaply: the drawn curve is linear in α, so it is read
+    once at rest and once per mode. Built from a `ModalCurve` or from Blender's shape keys alike:
+    per spline the rest (co, handle_left, handle_right) (n, 2) and the modes' displacements of them
+    per px of α (n, 2, n_modes), in source units; `transform` places them on the canvas."""
+
+    def __init__(self, rest_splines, displacement_splines, transform, fill_rule: str):
+        from ..modes.curve_modes import SAMPLE_SPACING
+        rest = Outline.from_bezier_points(rest_splines, fill_rule)
+        counts = [segment_samples(transform.to_canvas(c), SAMPLE_SPACING) for c in rest.contours]
+        contours = [transform.to_canvas(sample_contour(c, k)) for c, k in zip(rest.contours, counts)]
+        self.pairs, self.sides, self.widths = read_strokes(contours, sample_corners(rest, counts), fill_rule)
+        self.rest = np.concatenate(contours)
+        per_alpha = np.concatenate([sample_contour(bezier_segments(*spline), k)
+                                    for spline, k in zip(displacement_splines, counts)])
+        self.per_alpha = per_alpha * np.array([transform.scale, -transform.scale])[None, :, None]
+
+    @classmethod
+    def of_curve(cls, curve) -> "StrokeCheck":
+        return cls(curve.outline.to_bezier_points(), curve.displacements, curve.basis.transform,
+                   curve.outline.fill_rule)
+
+    def width_change(self, alphas: np.ndarray) -> float:
+        """The largest |w / w_rest − 1| over the strokes and the frames at `alphas` (T, n_modes)."""
+        if not len(self.pairs):
+            return 0.0
+        frames = self.rest[None] + np.einsum("qdm,tm->tqd", self.per_alpha, np.atleast_2d(alphas))
+        w = stroke_widths(frames, self.pairs, self.sides)
+        return float(np.nan_to_num(np.nanmax(np.abs(w / self.widths[None] - 1), initial=0.0)))
+
+
 def read_strokes(contours, corners, fill_rule: str = "nonzero") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The stroke pairs of a rest outline's samples, their opposite sides and rest widths (px),
     only where a width can be read."""

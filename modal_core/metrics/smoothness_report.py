@@ -26,7 +26,7 @@ from ..geometry.typefaces import typeface_bank
 from ..modes.curve_modes import ModalCurve, modal_curve
 from .clip import Clip
 from .motion import motion_metrics
-from .smoothness import Smoothness, smoothness, stroke_width_rates
+from .smoothness import Smoothness, StrokeCheck, smoothness
 
 LETTERS = "KARSW"
 SLIDER_POSES = (0.3, 1.0)
@@ -53,8 +53,8 @@ class ModeRow:
 
 
 def preset_row(curve: ModalCurve, rest, face: str, letter: str, preset: str, strength: float = 1.0,
-               joints=None, strokes=None) -> ClipRow:
-    drive = preset_drive(preset, curve.basis.modes, strength=strength, joints=joints, strokes=strokes)
+               joints=None, strokes=None, check=None) -> ClipRow:
+    drive = preset_drive(preset, curve.basis.modes, strength=strength, joints=joints, strokes=strokes, check=check)
     alphas = drive.coefficients(drive.loop_times(FRAMES_PER_LOOP))
     frames = curve.drawn(alphas)
     points = np.concatenate(frames, axis=1)
@@ -83,8 +83,9 @@ def measure(faces, letters: str = LETTERS, presets=tuple(PRESETS), with_modes: b
                 curve = modal_curve(outline, letter)
             rest = curve.drawn_rest()
             # as Blender's Apply Preset plays them
-            joints, strokes = curve.basis.joints(), stroke_width_rates(curve)
-            clips += [preset_row(curve, rest, face.slug, letter, p, joints=joints, strokes=strokes) for p in presets]
+            joints, strokes, check = curve.basis.joints(), curve.stroke_rates(), StrokeCheck.of_curve(curve)
+            clips += [preset_row(curve, rest, face.slug, letter, p, joints=joints, strokes=strokes, check=check)
+                      for p in presets]
             if with_modes:
                 modes += mode_rows(curve, rest, face.slug, letter)
     return clips, modes

@@ -4,6 +4,7 @@ import pytest
 
 from modal_core.drive.presets import PRESETS, preset_drive
 from modal_core.drive.timeline import slider_values as predicted_sliders
+from modal_core.metrics.smoothness import StrokeCheck
 from modal_core.modes.curve_modes import modal_curve
 from tests.blender import harness
 from tests.blender.predict import (FONTS, blender_outline, control_points, displacements, drive_from_settings,
@@ -59,16 +60,18 @@ def test_driven_curve_equals_modal_core(bpy, font):
 def test_every_preset_fills_the_drive_and_plays(bpy):
     obj, basis = modal_letter(bpy, body="R")
     text = obj.modal_letter.source
-    strokes = modal_curve(blender_outline(text, bpy.context.evaluated_depsgraph_get()), "R").stroke_rates()
+    curve = modal_curve(blender_outline(text, bpy.context.evaluated_depsgraph_get()), "R")
+    strokes, check = curve.stroke_rates(), StrokeCheck.of_curve(curve)
     letter = obj.modal_letter
     for preset in PRESETS:
         assert bpy.ops.mkt.apply_preset(preset=preset) == {'FINISHED'}
         assert letter.preset == preset
         amplitudes = np.array([m.amplitudes[:] for m in letter.modes])
         assert np.abs(amplitudes).max() > 0
-        # modal_core's preset with the letter's joints kept together and its strokes in budget,
-        # measured by modal_core on the outline Blender draws
-        expected = preset_drive(preset, basis.modes, a_max=letter.a_max, joints=basis.joints(), strokes=strokes)
+        # modal_core's preset with the letter's joints kept together and its strokes in budget and
+        # within the bar as drawn, measured by modal_core on the outline Blender draws
+        expected = preset_drive(preset, basis.modes, a_max=letter.a_max, joints=basis.joints(), strokes=strokes,
+                                check=check)
         np.testing.assert_allclose(amplitudes, expected.amplitudes, rtol=1e-5, atol=1e-5)
         bpy.context.scene.frame_set(5)
         np.testing.assert_allclose(slider_values(obj), expected_sliders(obj, 5), atol=slider_tolerance(bpy))

@@ -5,10 +5,10 @@ import pytest
 
 from modal_core.blender_side.stored import StoredBasis
 from modal_core.drive.periodic import A_MAX, phase_groups
-from modal_core.drive.presets import MAX_BOOST, PRESETS, amplitude_for_peak, preset_drive
+from modal_core.drive.presets import MAX_BOOST, PRESETS, WIDTH_BAR, amplitude_for_peak, preset_drive
 from modal_core.geometry.glyph import load_glyph
-from modal_core.geometry.typefaces import default_font
-from modal_core.metrics.smoothness import smoothness, stroke_width_rates
+from modal_core.geometry.typefaces import default_font, typeface
+from modal_core.metrics.smoothness import StrokeCheck, smoothness, stroke_width_rates
 from modal_core.modes.curve_modes import modal_curve
 
 
@@ -112,3 +112,30 @@ def test_a_stored_basis_keeps_the_rates_blender_plays(a_curve):
     np.testing.assert_allclose(StoredBasis.from_record(record).stroke_rates, stroke_width_rates(a_curve), atol=1e-12)
     del record["stroke_rates"]  # a record written before the rates: presets play without the budget
     assert StoredBasis.from_record(record).stroke_rates is None
+
+
+@pytest.fixture(scope="module")
+def mono_a():
+    """JetBrains Mono A: jiggle within the budget as summed (12 %), 20.9 % as drawn."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return modal_curve(load_glyph(typeface("jetbrains_mono").path, "A"), "A")
+
+
+def test_the_check_reads_the_reports_width_and_holds_the_drawn_strokes_to_the_bar(mono_a):
+    basis = mono_a.basis
+    check = StrokeCheck.of_curve(mono_a)
+    settings = {"joints": basis.joints(), "strokes": mono_a.stroke_rates()}
+    budgeted = preset_drive("jiggle", basis.modes, **settings)
+    alphas = budgeted.coefficients(budgeted.loop_times())
+    assert check.width_change(alphas) == pytest.approx(_widest_change(mono_a, budgeted), abs=1e-9)
+    assert _widest_change(mono_a, budgeted) > 0.2  # the linear budget misjudges this one
+    checked = preset_drive("jiggle", basis.modes, check=check, **settings)
+    assert WIDTH_BAR - 0.02 < _widest_change(mono_a, checked) <= WIDTH_BAR
+    ratio = checked.amplitudes[budgeted.amplitudes != 0] / budgeted.amplitudes[budgeted.amplitudes != 0]
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)  # one factor: joints and the motion's shape kept
+    assert 0.5 < ratio[0] < 1
+    # a drive already within the bar plays as it was
+    calm = preset_drive("sway", basis.modes, **settings)
+    np.testing.assert_array_equal(preset_drive("sway", basis.modes, check=check, **settings).amplitudes,
+                                  calm.amplitudes)
