@@ -57,7 +57,11 @@ def text_object(body: str = "K", font=None, name: str = "Text"):
     return obj
 
 
-def run_until(tasks, done, timeout=120.0) -> list[float]:
+# generous: make test's other lane shares the 2 cores, and a backend's start (torch) slows most
+RUN_TIMEOUT = 400.0
+
+
+def run_until(tasks, done, timeout=RUN_TIMEOUT) -> list[float]:
     """Tick the extension's timer as Blender would (bpy as a module has no event loop) until
     `done()`; how long each tick held the interface (ms)."""
     deadline, ticks = time.monotonic() + timeout, []

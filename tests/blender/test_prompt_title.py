@@ -49,7 +49,7 @@ def ticked_until(tasks, run, done) -> list[float]:
         fractions.append(run.fraction)
         return done()
 
-    run_until(tasks, sampled, timeout=240.0)
+    run_until(tasks, sampled, timeout=2 * harness.RUN_TIMEOUT)
     return fractions
 
 
