@@ -74,7 +74,8 @@ class ModalCurveOperator:
 
 
 class MKT_OT_compute_modes(bpy.types.Operator):
-    """Compute the letter's vibration modes: a curve object with one shape key per mode"""
+    """Compute the vibration modes of the letter, or of every glyph of a word or lines (a title): a curve
+    object per glyph with one shape key per mode"""
     bl_idname = "mkt.compute_modes"
     bl_label = "Compute Modes"
     bl_options = {'REGISTER', 'UNDO'}

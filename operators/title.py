@@ -44,8 +44,8 @@ def make_title(context, text, glyphs, curves, overrides, name: str):
     settings.source, settings.collection, settings.glyph_count = text, collection, len(glyphs)
     settings.start_frame = context.scene.frame_start
     made = []
-    for position, ((cluster, _), curve, settings_) in enumerate(zip(glyphs, curves, overrides)):
-        obj = make_modal_letter(context, text, cluster.letter, curve, settings_,
+    for position, ((cluster, _), curve, curve_settings) in enumerate(zip(glyphs, curves, overrides)):
+        obj = make_modal_letter(context, text, cluster.letter, curve, curve_settings,
                                 f"{name} {position + 1:02d} {cluster.letter}", [collection], title)
         obj.modal_letter.glyph_position = position
         made.append(obj)

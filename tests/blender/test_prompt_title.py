@@ -70,7 +70,7 @@ def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_
     title, glyphs = modal_title(bpy, extension)
     bpy.ops.ed.undo_push(message="before")
     before = [scene_state(g) for g in glyphs]
-    panel = extension.panels.title_prompt.MKT_PT_title_prompt
+    panel = extension.panels.sidebar.MKT_PT_title_prompt
     assert drawn(panel.draw, bpy.context)[0] == ["mkt.animate_title_from_prompt"]
 
     bpy.context.view_layer.objects.active = glyphs[1]  # a glyph stands for its title too
