@@ -1,25 +1,49 @@
-"""The drive on a modal curve's shape keys: sine drivers, baked keyframes, and which is in force.
+"""The drive on a modal curve's shape keys: drivers, baked keyframes, and which is in force.
 
-A shape key's value is α / its mode's key unit (`modal_core.drive.timeline`, units kept in the stored basis). Drivers are simple expressions of
-`frame`, so playback needs no Python and no "Auto Run". Baking samples the same drive at every
-frame of one loop plus its closing frame and adds a Cycles modifier, so the Graph Editor shows
-the real curves and the loop repeats for ever.
+The one writer: whatever the drive (a loop, a once-action, a strike), its held parts and its
+turns, `motion_of` puts it on the timeline and `modal_core.drive.keys.Keys` says what every key
+plays (a mode key's value is α / its key unit, units kept in the stored basis; a turned rotate
+mode adds a turn key). Drivers are simple expressions of `frame`, so playback needs no Python and
+no "Auto Run". Baking samples the same values at every frame the motion spans; a loop's keys get
+a Cycles modifier (the loop repeats for ever), a once-action's hold its first and last pose.
 """
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
+from ..modal_core.blender_side.stored import StoredBasis
+from ..modal_core.drive.hold import Hold, held_core, hold_of
+from ..modal_core.drive.keys import Keys, Motion, span_frames
 from ..modal_core.drive.periodic import Drive, phase_groups
-from ..modal_core.drive.timeline import loop_frames_closed, slider_expressions, slider_values
-from .letter import letter_matches_basis
+from ..modal_core.drive.turns import TURN_KEY, Turns, turn_offsets
+from .letter import BEZIER_ATTRIBUTES, key_points, letter_matches_basis, mode_key_offsets
 
 
-def drive_of(letter) -> Drive:
-    """The object's drive settings (`Object.modal_letter`) as a `modal_core` Drive."""
+def held_parts(letter) -> list[str]:
+    return [part.name for part in letter.parts if part.hold]
+
+
+def hold_of_letter(obj, stored: StoredBasis | None = None) -> Hold | None:
+    """The letter's held parts as a projection (`modal_core.drive.hold`) on what its keys play; None
+    when nothing is held."""
+    held = held_parts(obj.modal_letter)
+    if not held:
+        return None
+    stored = stored or StoredBasis.from_record(obj.modal_letter["basis"])
+    rest, offsets = mode_key_offsets(obj, stored)
+    core = held_core(stored.weights_at(rest[0]), stored.part_names, held)  # a point's handles go with it
+    return hold_of(offsets.reshape(-1, 2, offsets.shape[-1]), np.tile(core, 3), held)
+
+
+def drive_of(letter, hold: Hold | None = None) -> Drive:
+    """The object's drive settings (`Object.modal_letter`) as a `modal_core` Drive, with `hold`'s
+    parts kept still."""
     group, groups = phase_groups(letter.modes)
     part_phase = {part.name: part.phase for part in letter.parts}
     phases = [letter.whole_phase if g == "whole" else part_phase[g] for g in groups]
     amplitudes = np.array([mode.amplitudes[:] for mode in letter.modes], float)
+    if hold is not None:
+        amplitudes = hold.project(amplitudes, group)
     return Drive(amplitudes, phases, group, a_max=letter.a_max, speed=letter.speed)
 
 
@@ -45,14 +69,83 @@ def key_units(letter) -> np.ndarray:
     return np.asarray(letter["basis"]["key_units"], float)
 
 
+def motion_of(obj) -> Motion:
+    """The letter's drive on its timeline, held parts kept still: what its keys play."""
+    letter = obj.modal_letter
+    hold = hold_of_letter(obj)
+    return drive_of(letter, hold).on_timeline(drive_start(letter), letter.loop_frames)
+
+
+def turns_of(obj, stored: StoredBasis | None = None) -> Turns | None:
+    """The letter's real turns (every rotate mode, with each separate piece's spin), or None when
+    its turns are linear. Raises ValueError for a spin on a part that is joined to another."""
+    letter = obj.modal_letter
+    spins = {part.name: part.spin for part in letter.parts if part.spin}
+    if not letter.real_turns:
+        if spins:
+            raise ValueError("a spin needs Real Turns: switch it on in the Drive panel")
+        return None
+    stored = stored or StoredBasis.from_record(letter["basis"])
+    joined = sorted(set(spins) - set(stored.separate_parts()))
+    if joined:
+        raise ValueError(f"{', '.join(map(repr, joined))} {'is' if len(joined) == 1 else 'are'} joined to another "
+                         "part and would tear if spun: only a separate piece (the dot of i, an accent) spins")
+    rates = stored.turn_rates()
+    modes = tuple(m for m, mode in enumerate(letter.modes) if mode.kind == "rotate" and mode.layer == "rigid")
+    return Turns(modes, tuple(float(rates[m]) for m in modes), tuple(spins.get(letter.modes[m].part, 0) for m in modes))
+
+
+def separate_parts(obj) -> list[str]:
+    """The letter's parts that are pieces of their own: the ones that may spin."""
+    return StoredBasis.from_record(obj.modal_letter["basis"]).separate_parts()
+
+
+def turn_key_name(mode) -> str:
+    return f"{mode.key}.{TURN_KEY}"
+
+
+def _ensure_turn_keys(obj, keys: Keys) -> None:
+    """Every turned mode's turn key (made from its rotate key the first time), and every turned
+    rotate key's slider range wide enough for the sine it plays."""
+    shape_keys = obj.data.shape_keys
+    rest = key_points(shape_keys.reference_key)
+    for i, m in enumerate(keys.turned):
+        mode = obj.modal_letter.modes[m]
+        rotate = shape_keys.key_blocks[mode.key]
+        reach = keys.slider_reach()[m]
+        rotate.slider_min, rotate.slider_max = min(rotate.slider_min, -reach), max(rotate.slider_max, reach)
+        if shape_keys.key_blocks.get(turn_key_name(mode)) is None:
+            offsets = key_points(rotate) - rest
+            turned = rest.copy()
+            turned[..., :2] += turn_offsets(offsets[..., :2], keys.turns.rates[i], keys.units[m])
+            block = obj.shape_key_add(name=turn_key_name(mode), from_mix=False)
+            block.slider_min, block.slider_max, block.value = 0.0, 1.0, 0.0
+            for a, attr in enumerate(BEZIER_ATTRIBUTES):
+                block.data.foreach_set(attr, turned[a].ravel())
+
+
+def keys_of(obj) -> Keys:
+    letter = obj.modal_letter
+    return Keys(key_units(letter), turns_of(obj))
+
+
 def _key_blocks(obj):
-    """The shape key datablock and the modes' keys that are there: all of them, one per mode, unless
-    some were deleted or renamed by hand (what writes checks `letter_matches_basis` first; what only
-    asks, like `is_driven` in a panel or a poll, must not raise)."""
+    """The shape key datablock and the drive's keys that are there: one per mode, unless some were
+    deleted or renamed by hand (what writes checks `letter_matches_basis` first; what only asks,
+    like `is_driven` in a panel or a poll, must not raise), then the turn keys made so far."""
     key = obj.data.shape_keys
     if key is None:
         return None, []
-    return key, [kb for kb in (key.key_blocks.get(mode.key) for mode in obj.modal_letter.modes) if kb is not None]
+    modes = obj.modal_letter.modes
+    names = [mode.key for mode in modes] + [turn_key_name(mode) for mode in modes if mode.kind == "rotate"]
+    return key, [kb for kb in (key.key_blocks.get(name) for name in names) if kb is not None]
+
+
+def _played_blocks(obj, keys: Keys) -> list:
+    """The blocks `keys` plays, in its order: every mode's key, then each turned mode's turn key."""
+    blocks = obj.data.shape_keys.key_blocks
+    modes = obj.modal_letter.modes
+    return [blocks[mode.key] for mode in modes] + [blocks[turn_key_name(modes[m])] for m in keys.turned]
 
 
 def _value_paths(obj):
@@ -92,11 +185,15 @@ def is_baked(obj) -> bool:
 
 
 def write_drivers(obj) -> None:
-    """One driver per mode's shape key: its slider value as a simple expression of `frame`."""
-    letter = obj.modal_letter
-    _, blocks = _key_blocks(obj)
-    expressions = slider_expressions(drive_of(letter), drive_start(letter), letter.loop_frames, key_units(letter))
-    for kb, expression in zip(blocks, expressions):
+    """One driver per key the drive plays: its slider value as a simple expression of `frame`. A turn
+    key that no longer turns is left at rest, undriven."""
+    keys = keys_of(obj)
+    expressions = keys.expressions(motion_of(obj))
+    _ensure_turn_keys(obj, keys)
+    remove_drivers(obj)
+    for kb in _key_blocks(obj)[1]:
+        kb.value = 0.0
+    for kb, expression in zip(_played_blocks(obj, keys), expressions):
         driver = kb.driver_add("value").driver
         driver.type = 'SCRIPTED'
         driver.expression = expression
@@ -153,12 +250,15 @@ def remove_drivers(obj) -> None:
 
 
 def bake(obj) -> None:
-    """Replace the drivers by keyframes on every frame of one loop, repeated by a Cycles modifier."""
-    letter = obj.modal_letter
-    frames = loop_frames_closed(letter.start_frame, letter.loop_frames)
-    values = slider_values(drive_of(letter), frames, drive_start(letter), letter.loop_frames, key_units(letter))
+    """Replace the drivers by keyframes on every frame the motion spans: a loop's repeated by a Cycles
+    modifier, a once-action's holding its first pose before and its last after."""
+    keys, motion = keys_of(obj), motion_of(obj)
+    frames = span_frames(motion)
+    values = keys.values(motion, frames)
+    _ensure_turn_keys(obj, keys)
     stop(obj)
-    key, paths = _value_paths(obj)
+    key = obj.data.shape_keys
+    paths = [kb.path_from_id("value") for kb in _played_blocks(obj, keys)]
     anim = key.animation_data or key.animation_data_create()
     if anim.action is None:
         anim.action = bpy.data.actions.new(f"{obj.name} Drive")
@@ -170,7 +270,8 @@ def bake(obj) -> None:
             # Unclamped auto handles: the sampled sines stay smooth through their extremes.
             point.interpolation = 'BEZIER'
             point.handle_left_type = point.handle_right_type = 'AUTO'
-        fcurve.modifiers.new('CYCLES')
+        if motion.loops:
+            fcurve.modifiers.new('CYCLES')
         fcurve.update()
 
 

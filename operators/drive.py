@@ -8,34 +8,57 @@ from ..modal_core.drive.periodic import phase_groups
 from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS, preset_drive
 from ..modal_core.metrics.smoothness import StrokeCheck
 from . import animation
-from .letter import BLENDER_FILL_RULE, key_points
+from .letter import BLENDER_FILL_RULE, letter_matches_basis, mode_key_offsets
 from .modes import ModalCurveOperator, modal_object
 from .properties import preset_items
+from .title import TITLE_DRIVE, drive_fingerprint, is_overridden
 
 
 def stroke_check(obj, stored: StoredBasis) -> StrokeCheck:
     """The letter's strokes as Blender draws them: its Basis key, and each mode's key per px of α."""
-    blocks = obj.data.shape_keys.key_blocks
-    rest = key_points(obj.data.shape_keys.reference_key)[:, :, :2]  # (co, left, right) × points × xy
-    moved = np.stack([key_points(blocks[mode.key])[:, :, :2] for mode in obj.modal_letter.modes], axis=-1)
-    per_alpha = (moved - rest[..., None]) / stored.key_units
+    rest, per_alpha = mode_key_offsets(obj, stored)
     bounds = np.cumsum([0, *(len(spline.bezier_points) for spline in obj.data.splines)])
     spans = list(zip(bounds[:-1], bounds[1:]))
     return StrokeCheck([tuple(rest[:, a:b]) for a, b in spans], [tuple(per_alpha[:, a:b]) for a, b in spans],
                        stored.transform, BLENDER_FILL_RULE)
 
 
+PRESET_FILLED = "preset_filled"  # the drive as a preset last filled it: to refit it when a Hold changes
+
+
 def fill_preset(obj, preset: str, seed: int, strength: float) -> None:
-    """Stop the letter's drive and fill its settings with the preset (not yet playing)."""
+    """Stop the letter's drive and fill its settings with the preset (not yet playing), its joints
+    hinged on the held parts."""
     letter = obj.modal_letter
     # Drivers off first, so filling the settings does not rewrite them at every field.
     animation.stop(obj)
     stored = StoredBasis.from_record(letter["basis"])
     # parts turn without coming apart, and no stroke thins or swells past its budget as drawn
     drive = preset_drive(preset, letter.modes, a_max=letter.a_max, seed=seed, strength=strength,
-                         joints=stored.joints(), strokes=stored.stroke_rates, check=stroke_check(obj, stored))
+                         joints=stored.joints(), strokes=stored.stroke_rates, check=stroke_check(obj, stored),
+                         hold=animation.hold_of_letter(obj, stored))
     animation.set_drive(letter, drive.amplitudes, dict(zip(phase_groups(letter.modes)[1], drive.phases)))
     letter.preset, letter.seed, letter.strength = preset, seed, strength
+    letter[PRESET_FILLED] = drive_fingerprint(letter)
+
+
+def refit_preset(obj) -> None:
+    """After a part's Hold changes: a drive that is still the preset as filled is filled again, so
+    its free parts hinge on the held ones; any other drive keeps its settings and plays them with
+    the held parts projected still. Playing drivers are rewritten either way."""
+    letter = obj.modal_letter
+    if not (letter.is_modal and letter_matches_basis(obj) is None):
+        return
+    playing = animation.is_driven(obj)
+    filled = letter.get(PRESET_FILLED)
+    if filled is not None and np.allclose(list(filled), drive_fingerprint(letter), atol=1e-6):
+        written = letter.get(TITLE_DRIVE)
+        as_title_wrote = written is not None and not is_overridden(obj)
+        fill_preset(obj, letter.preset, letter.seed, letter.strength)
+        if as_title_wrote:
+            letter[TITLE_DRIVE] = drive_fingerprint(letter)
+    if playing:
+        animation.write_drivers(obj)
 
 
 class PresetFields:

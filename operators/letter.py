@@ -253,6 +253,15 @@ def key_points(block) -> np.ndarray:
     return out.reshape(3, n, 3)
 
 
+def mode_key_offsets(obj, stored: StoredBasis) -> tuple[np.ndarray, np.ndarray]:
+    """The Basis key's points (3, n, 2) — co, handle_left, handle_right, source units — and every
+    mode key's offsets from them per px of α (3, n, 2, n_modes): what the shape keys play."""
+    key = obj.data.shape_keys
+    rest = key_points(key.reference_key)[:, :, :2]
+    moved = np.stack([key_points(key.key_blocks[mode.key])[:, :, :2] for mode in obj.modal_letter.modes], axis=-1)
+    return rest, (moved - rest[..., None]) / stored.key_units
+
+
 def letter_matches_basis(obj) -> str | None:
     """Why the modal curve `obj` no longer matches its stored basis, with what to do; None when it
     does. Every operator on the curve asks first, before it writes anything."""

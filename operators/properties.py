@@ -21,6 +21,12 @@ def _drive_changed(self, context):
     animation.refresh_drivers(self.id_data)
 
 
+def _hold_changed(self, context):
+    # drive imports these properties: import it here, when a designer clicks, not at registration
+    from .drive import refit_preset
+    refit_preset(self.id_data)
+
+
 def _redraw_viewports(self, context):
     tasks.redraw(('VIEW_3D',))
 
@@ -56,6 +62,12 @@ class MKT_ModeProperties(bpy.types.PropertyGroup):
 class MKT_PartProperties(bpy.types.PropertyGroup):
     phase: FloatProperty(name="Phase", subtype='ANGLE', update=_drive_changed,
                          description="Phase shared by this part's rigid and local modes")
+    hold: BoolProperty(name="Hold", update=_hold_changed,
+                       description="Keep this part still: every drive, preset and Animate from Prompt leaves it "
+                                   "where it is while the other parts move (they hinge on it)")
+    spin: IntProperty(name="Spin", default=0, soft_min=-4, soft_max=4, update=_drive_changed,
+                      description="Whole turns per loop of a separate piece (the dot of i, an accent), on top of "
+                                  "its drive; needs Real Turns")
 
 
 class MKT_PromptProperties(bpy.types.PropertyGroup):
@@ -84,6 +96,9 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
                              description="Frame at which the loop starts")
     speed: IntProperty(name="Speed", default=1, min=1, soft_max=8, update=_drive_changed,
                        description="Cycles of the lowest harmonic per loop (whole numbers keep the loop seamless)")
+    real_turns: BoolProperty(name="Real Turns", update=_drive_changed,
+                             description="Play every part's turn as a rotation (each rotate mode gets a second "
+                                         "shape key), not its linearization, which lengthens a part driven far")
     a_max: FloatProperty(name="a max", default=A_MAX, min=0.5, max=A_MAX_LIMIT, update=_drive_changed,
                          description="Largest modal coordinate the drive reaches, in px on the 320 px canvas "
                                      "(the drive saturates smoothly towards it)")

@@ -46,11 +46,11 @@ class _IntactSubpanel(_ModalSubpanel):
 
 
 def _part_groups(letter):
-    """[(label, icon, modes)] in part order, the whole-letter modes last."""
+    """[(label, icon, modes, part or None)] in part order, the whole-letter modes last."""
     groups = [(part.name.replace("_", " "), PART_ICONS[i % len(PART_ICONS)],
-               [m for m in letter.modes if m.part == part.name]) for i, part in enumerate(letter.parts)]
+               [m for m in letter.modes if m.part == part.name], part) for i, part in enumerate(letter.parts)]
     whole = [m for m in letter.modes if m.part == "whole"]
-    return groups + ([("whole letter", WHOLE_ICON, whole)] if whole else [])
+    return groups + ([("whole letter", WHOLE_ICON, whole, None)] if whole else [])
 
 
 class MKT_PT_letter(_Sidebar, bpy.types.Panel):
@@ -153,9 +153,17 @@ class MKT_PT_modes(_IntactSubpanel, bpy.types.Panel):
         row = self.layout.row(align=True)
         row.prop(letter, "show_parts", toggle=True, icon='COLOR')
         row.operator("mkt.reset_modes", icon='LOOP_BACK')
-        for label, icon, modes in _part_groups(letter):
+        held = [part.name for part in letter.parts if part.hold]
+        for label, icon, modes, part in _part_groups(letter):
             box = self.layout.box()
-            box.label(text=label, icon=icon)
+            row = box.row(align=True)
+            row.label(text=label, icon=icon)
+            if part is not None:
+                row.prop(part, "hold", text="Hold", toggle=True, icon='PINNED' if part.hold else 'UNPINNED')
+                if letter.real_turns and (part.spin or part.name in animation.separate_parts(obj)):
+                    row.prop(part, "spin")
+            elif held:
+                row.label(text="still: a part is held", icon='PINNED')
             col = box.column(align=True)
             for mode in modes:
                 col.prop(blocks[mode.key], "value", text=mode.kind.replace("_", " "), slider=True)
@@ -180,6 +188,7 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
         col.prop(letter, "start_frame")
         col.prop(letter, "speed")
         col.prop(letter, "a_max")
+        layout.prop(letter, "real_turns")
 
         driven, baked = animation.is_driven(obj), animation.is_baked(obj)
         row = layout.row(align=True)
@@ -200,7 +209,7 @@ class MKT_PT_drive_amplitudes(_IntactSubpanel, bpy.types.Panel):
     def draw(self, context):
         letter = modal_object(context).modal_letter
         phases = {part.name: part for part in letter.parts}
-        for label, icon, modes in _part_groups(letter):
+        for label, icon, modes, _ in _part_groups(letter):
             box = self.layout.box()
             if modes[0].part == "whole":
                 box.prop(letter, "whole_phase", text=f"{label} phase", icon=icon)

@@ -13,9 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.outline import CanvasTransform, Outline
-from ..geometry.parts import PART_COLOURS
+from ..geometry.parts import PART_COLOURS, mesh_pieces
 from ..modes.basis import ModalBasis, ModeInfo
 from ..modes.curve_modes import ModalCurve, modal_curve
+from ..drive.turns import turn_rates
+from ..modes.interpolate import interpolation_matrix
 from ..modes.joints import Joints, find_joints
 
 RECORD_VERSION = 2  # 2: the solved modes, per-mode key units and the optimizer's amplitude map
@@ -76,6 +78,23 @@ class StoredBasis:
 
     def joints(self) -> Joints:
         return find_joints(self.vertices, self.triangles, self.weights, self.fields, self.modes, self.part_names)
+
+    def turn_rates(self) -> np.ndarray:
+        """Radians per px of α of every rotate mode, 0 for the others (`drive.turns`)."""
+        return turn_rates(self.vertices, self.weights, self.fields, self.modes, self.part_names)
+
+    def weights_at(self, points) -> np.ndarray:
+        """Each part's blend weight (P, K) at K points in source units."""
+        W = interpolation_matrix(self.vertices, self.triangles, self.transform.to_canvas(np.asarray(points, float)))
+        return (W @ self.weights.T).T
+
+    def separate_parts(self) -> list[str]:
+        """The parts that are pieces of ink of their own (the dot of i, an accent): whole components
+        of the mesh that no other part shares."""
+        piece = mesh_pieces(self.triangles, len(self.vertices))
+        label = self.weights.argmax(axis=0)
+        return [name for r, name in enumerate(self.part_names)
+                if (label == r).any() and np.all(label[np.isin(piece, piece[label == r])] == r)]
 
     @staticmethod
     def is_current(record) -> bool:

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .expression import checked, number, signed, since
+
 A_MAX = 20.7  # px on the 320 px canvas
 HARMONICS = 3
 FRAMES_PER_LOOP = 16
@@ -57,14 +59,9 @@ class Drive:
     def simple_expression(self, mode: int, start_frame: float, loop_frames: float, scale: float = 1.0) -> str:
         """scale · α_mode as a Blender *simple expression* of `frame` (no Python needed to play it).
 
-        tanh is outside Blender's simple-expression set, so tanh(x) = 2 / (1 + exp(-2x)) − 1.
-        Constants carry EXPRESSION_DIGITS significant digits (a slider value off by < 1e-6 over
-        hundreds of frames) and zero terms are left out, so three harmonics stay far inside
-        Blender's 255-character limit on an expression; numbers are formatted by hand, never by
-        numpy's repr (numpy 2 writes `np.float64(...)`).
+        tanh is outside Blender's simple-expression set, so tanh(x) = 2 / (1 + exp(-2x)) − 1; zero
+        terms are left out, so three harmonics stay far inside Blender's 255-character limit.
         """
-        # time counts from the loop's start, so w's rounding is not multiplied by a large frame
-        since_start = f"(frame{_signed(-start_frame)})" if start_frame else "frame"
         terms = []
         for k in range(1, self.harmonics + 1):
             a = self.amplitudes[mode, k - 1] / (self.a_max * np.sqrt(self.harmonics))
@@ -72,26 +69,29 @@ class Drive:
                 continue
             w = 2 * np.pi * self.speed * k / loop_frames
             phase = (self.phases[self.phase_group[mode]] + np.pi) % (2 * np.pi) - np.pi
-            terms.append(f"{_number(a)}*sin({_number(w)}*{since_start}{_signed(phase)})")
+            terms.append(f"{number(a)}*sin({number(w)}*{since(start_frame)}{signed(phase)})")
         x = "+".join(terms).replace("+-", "-") if terms else "0"
-        expression = f"{_number(self.a_max * scale)}*(2/(1+exp(-2*({x})))-1)"
-        if len(expression) > MAX_EXPRESSION:  # Blender would cut it silently and stop the mode
-            raise ValueError(f"mode {mode}'s driver expression is {len(expression)} characters, over Blender's "
-                             f"{MAX_EXPRESSION}; use at most {self.harmonics} harmonics with a start frame under 1e9")
-        return expression
+        return checked(f"{number(self.a_max * scale)}*(2/(1+exp(-2*({x})))-1)", f"mode {mode}",
+                       f"use at most {self.harmonics} harmonics with a start frame under 1e9")
+
+    def on_timeline(self, start_frame: float, loop_frames: float) -> "Loop":
+        return Loop(self, start_frame, loop_frames)
 
 
-EXPRESSION_DIGITS = 10
-MAX_EXPRESSION = 255  # Blender cuts a driver expression longer than this
+@dataclass(frozen=True)
+class Loop:
+    """The periodic drive on a timeline (`drive.keys.Motion`): one loop of `loop_frames` frames
+    from `first_frame`, repeating for ever."""
+    drive: Drive
+    first_frame: float
+    length: float
+    loops = True
 
+    def alpha(self, frames) -> np.ndarray:
+        return self.drive.coefficients((np.asarray(frames, float) - self.first_frame) / self.length)
 
-def _number(x: float) -> str:
-    return format(float(x), f".{EXPRESSION_DIGITS}g")
-
-
-def _signed(x: float) -> str:
-    text = _number(x)
-    return text if text.startswith("-") else "+" + text
+    def expression(self, mode: int, scale: float = 1.0) -> str:
+        return self.drive.simple_expression(mode, self.first_frame, self.length, scale)
 
 
 def phase_groups(modes) -> tuple[np.ndarray, list[str]]:

@@ -11,6 +11,7 @@ from scipy.optimize import linprog
 
 from ..metrics.smoothness import RATE_STEP
 from ..modes.joints import Joints
+from .hold import Hold
 from .periodic import A_MAX, HARMONICS, Drive, phase_groups
 
 PRESETS = {
@@ -100,13 +101,15 @@ def within_bar(drive: Drive, check) -> Drive:
 
 def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonics: int = HARMONICS,
                  strength: float = 1.0, joints: Joints | None = None, strokes: np.ndarray | None = None,
-                 check=None) -> Drive:
+                 check=None, hold: Hold | None = None) -> Drive:
     """The drive for preset `name` on these modes (ModeInfo-like: .part, .kind, .layer); `strength`
     scales every peak (1 is the preset as designed). With the letter's `joints` (its basis's
     `joints()`), the parts' turns and shifts keep every joint together (`Joints.keep_together`);
     with its `strokes` (`StoredBasis.stroke_rates`, `stroke_width_rates`), no stroke's width
     changes by more than WIDTH_BUDGET (`keep_strokes`); with the curve's `check` (a StrokeCheck),
-    the drawn strokes are held within WIDTH_BAR (`within_bar`)."""
+    the drawn strokes are held within WIDTH_BAR (`within_bar`). With a `hold`, its parts keep
+    still: the projection first (so the joints hinge the free parts on the held ones) and again
+    after the stroke budget's per-mode factors (so nothing it rescales can move a held core)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     if harmonics < 3:
@@ -152,9 +155,14 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
         share = strength * np.array([GAIT_SCALE[m.layer] for m in modes])[:, None] / k[None, :] ** 2
         amplitudes = rng.normal(0.0, 1.0, amplitudes.shape) * a_max * np.sqrt(harmonics) * share
         phases = rng.uniform(-np.pi, np.pi, len(groups))
+    if hold is not None:
+        amplitudes = hold.project(amplitudes, group)
     if joints is not None:
-        amplitudes = joints.keep_together(amplitudes, phases[group])
+        still = None if hold is None else np.array([m.part in hold.held for m in modes])
+        amplitudes = joints.keep_together(amplitudes, phases[group], still)
     drive = Drive(amplitudes, phases, group, a_max=a_max)
     if strokes is not None:
         drive = keep_strokes(drive, modes, strokes)
+    if hold is not None:
+        drive = Drive(hold.project(drive.amplitudes, group), phases, group, a_max=a_max)
     return within_bar(drive, check) if check is not None else drive

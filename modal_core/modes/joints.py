@@ -37,15 +37,18 @@ class Joints:
     parts: np.ndarray  # (J, 2) the two part indices joined there
     separation: np.ndarray  # (2J, n_modes) how far each mode moves the two parts apart there, per unit α
 
-    def keep_together(self, amplitudes: np.ndarray, mode_phases: np.ndarray) -> np.ndarray:
+    def keep_together(self, amplitudes: np.ndarray, mode_phases: np.ndarray, still=None) -> np.ndarray:
         """The rigid amplitudes (n_modes, H) nearest `amplitudes` that keep every joint together at
-        every time, the modes' phases (n_modes,) unchanged; other modes' amplitudes as given.
+        every time, the modes' phases (n_modes,) unchanged; other modes' amplitudes as given. Modes
+        marked `still` (n_modes,) — a held part's — stay as given and the others hinge on them.
 
         A mode plays a_mk sin(2πkt + φ_m), so the separation vanishes at every t exactly when, per
         harmonic, both Σ_m S_m a_mk cos φ_m and Σ_m S_m a_mk sin φ_m do: two linear constraints on
         each harmonic's column of amplitudes, and the projection onto their null space.
         """
         rigid = np.any(self.separation != 0, axis=0)
+        if still is not None:
+            rigid &= ~np.asarray(still, bool)
         if not len(self.points) or not rigid.any():
             return amplitudes
         s = self.separation[:, rigid]
@@ -90,7 +93,7 @@ def _joint_points(vertices, triangles, weights) -> tuple[list[tuple[int, int]], 
     return pairs, points
 
 
-def _rigid_motion(field: np.ndarray, vertices: np.ndarray, weight: np.ndarray) -> np.ndarray:
+def rigid_motion(field: np.ndarray, vertices: np.ndarray, weight: np.ndarray) -> np.ndarray:
     """(vx, vy, ω) about the origin of a part's rigid mode (its rigid field times its blend weight)."""
     where = weight > RIGID_FIT_WEIGHT
     x = vertices[where]
@@ -110,7 +113,7 @@ def find_joints(vertices, triangles, weights, fields, modes, part_names) -> Join
         if mode.layer != "rigid":
             continue
         r = list(part_names).index(mode.part)
-        vx, vy, turn = _rigid_motion(np.asarray(fields)[:, m], vertices, weights[r])
+        vx, vy, turn = rigid_motion(np.asarray(fields)[:, m], vertices, weights[r])
         for j, ((p, q), h) in enumerate(zip(pairs, points)):
             if r in (p, q):
                 sign = 1.0 if r == p else -1.0

@@ -495,8 +495,11 @@ def _expect_modal(obj, drawn, tasks, still="Still: sliders are free"):
     assert drawn["MKT_PT_letter.draw"].texts == [f"K: {len(letter.modes)} modes, {len(letter.parts)} parts",
                                                  f"from '{letter.source.name}'"]
     modes = drawn["MKT_PT_modes.draw"]
-    assert modes.properties == ["show_parts"] + ["value"] * len(letter.modes)
-    assert sorted(c.arguments["data"].name for c in modes.of("prop")[1:]) == sorted(m.key for m in letter.modes)
+    per_part = [["hold"] + ["value"] * sum(m.part == part.name for m in letter.modes) for part in letter.parts]
+    whole = ["value"] * sum(m.part == "whole" for m in letter.modes)
+    assert modes.properties == ["show_parts"] + sum(per_part, []) + whole  # a Hold by every part's name
+    sliders = [c for c in modes.of("prop") if c.arguments["property"] == "value"]
+    assert sorted(c.arguments["data"].name for c in sliders) == sorted(m.key for m in letter.modes)
     amplitudes = drawn["MKT_PT_drive_amplitudes.draw"]
     assert amplitudes.properties.count("amplitudes") == len(letter.modes)
     assert amplitudes.properties.count("phase") == len(letter.parts)

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from modal_core.drive.periodic import MAX_EXPRESSION, Drive, phase_groups, still_drive
+from modal_core.drive.expression import MAX_EXPRESSION
+from modal_core.drive.periodic import Drive, phase_groups, still_drive
 
 
 def random_drive(n_modes=16, n_groups=4, seed=0):

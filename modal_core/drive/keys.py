@@ -1,0 +1,82 @@
+"""What every drive plays on a curve's shape keys: each key's slider value at any frame, and the
+same as a Blender simple expression of `frame`. The one place a drive becomes keys, for the
+drivers, the baked keyframes and every check of them.
+
+A drive on a timeline is a `Motion`: α (px) of every mode at any frame, each mode's α as an
+expression, whether it repeats (`loops`: a baked loop gets a Cycles modifier, an export loops),
+and the frames it spans. The periodic drive's is `periodic.Loop`; the once-drive and the strike
+have their own modules. A key's slider is α / its mode's key unit (`timeline`); with `Turns`, a
+turned rotate mode's key plays sin θ / (rate · unit) and its turn key (1 − cos θ) / 2.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from .expression import checked
+from .turns import Turns
+
+
+class Motion(Protocol):
+    loops: bool  # repeats for ever (a loop) or plays once and holds its last pose
+    first_frame: float  # the frame the motion starts at
+    length: float  # frames: one loop, or the whole action
+
+    def alpha(self, frames) -> np.ndarray:
+        """α (len(frames), n_modes) in px at those frames."""
+
+    def expression(self, mode: int, scale: float = 1.0) -> str:
+        """scale · α_mode as a Blender simple expression of `frame`."""
+
+
+def span_frames(motion: Motion) -> np.ndarray:
+    """The whole frames a bake keys: from the first frame to the last, both included (a loop's
+    closing frame repeats its first)."""
+    first = int(np.floor(motion.first_frame))
+    return np.arange(first, int(np.ceil(motion.first_frame + motion.length)) + 1)
+
+
+@dataclass(frozen=True)
+class Keys:
+    """A curve's keys: one per mode (`units`: px of α per slider unit), then one turn key per
+    turned mode, in `turns.modes` order."""
+    units: np.ndarray
+    turns: Turns | None = None
+
+    @property
+    def turned(self) -> tuple[int, ...]:
+        return self.turns.modes if self.turns is not None else ()
+
+    def values(self, motion: Motion, frames) -> np.ndarray:
+        """Every key's slider value (len(frames), n_modes + n_turned)."""
+        alpha = motion.alpha(frames)
+        values = alpha / np.asarray(self.units, float)[None, :]
+        if not self.turned:
+            return values
+        angles = self.turns.angles(motion, frames, alpha)
+        turn_values = []
+        for i, m in enumerate(self.turned):
+            values[:, m], turn = Turns.key_values(angles[:, i], self.turns.rates[i], self.units[m])
+            turn_values.append(turn)
+        return np.column_stack([values, *turn_values])
+
+    def expressions(self, motion: Motion) -> list[str]:
+        """Every key's slider value as a simple expression of `frame`, in `values`' order."""
+        out = [motion.expression(m, scale=1.0 / unit) for m, unit in enumerate(self.units)]
+        turn_out = []
+        for i, m in enumerate(self.turned):
+            angle = self.turns.angle_expression(motion, i)
+            out[m], turn = Turns.key_expressions(angle, self.turns.rates[i], self.units[m])
+            for text in (out[m], turn):
+                checked(text, f"turned mode {m}", "play fewer harmonics in a turned mode")
+            turn_out.append(turn)
+        return out + turn_out
+
+    def slider_reach(self) -> np.ndarray:
+        """The largest |slider| each mode key can be asked for by a turn (0 where not turned)."""
+        reach = np.zeros(len(self.units))
+        for i, m in enumerate(self.turned):
+            reach[m] = self.turns.reach(i, self.units[m])
+        return reach
