@@ -70,10 +70,12 @@ def key_units(letter) -> np.ndarray:
 
 
 def motion_of(obj) -> Motion:
-    """The letter's drive on its timeline, held parts kept still: what its keys play."""
+    """The letter's drive (its Drive kind) on its timeline, held parts kept still: what its keys play."""
     letter = obj.modal_letter
     hold = hold_of_letter(obj)
-    return drive_of(letter, hold).on_timeline(drive_start(letter), letter.loop_frames)
+    if letter.drive_kind == 'LOOP':
+        return drive_of(letter, hold).on_timeline(drive_start(letter), letter.loop_frames)
+    raise ValueError(f"the {letter.drive_kind.title()} drive is not available in this build; choose Loop")
 
 
 def turns_of(obj, stored: StoredBasis | None = None) -> Turns | None:

@@ -43,6 +43,13 @@ def preset_items():
     return [(key, key.title(), text) for key, text in PRESETS.items()]
 
 
+DRIVE_KINDS = (
+    ('LOOP', "Loop", "A seamless loop of the modes' harmonics, repeating for ever"),
+    ('ONCE', "Once", "An action over a set number of frames that may end in another pose than it starts"),
+    ('STRIKE', "Strike", "An impulse after which every mode rings at its own pitch and dies down"),
+)
+
+
 def direction_items():
     return [(key, key.replace("_", " ").title(), text) for key, text in STAGGER_DIRECTIONS.items()]
 
@@ -90,6 +97,8 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
     parts: CollectionProperty(type=MKT_PartProperties)
     whole_phase: FloatProperty(name="Whole-Letter Phase", subtype='ANGLE', update=_drive_changed,
                                description="Phase of the whole-letter mode")
+    drive_kind: EnumProperty(name="Drive", items=DRIVE_KINDS, update=_drive_changed,
+                             description="How the modes play: a loop, an action once, or a strike that rings down")
     loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480, update=_drive_changed,
                              description="Length of one seamless loop, in frames")
     start_frame: IntProperty(name="Start", default=1, update=_drive_changed,

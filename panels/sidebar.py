@@ -183,6 +183,7 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
         row.operator("mkt.apply_preset", text="", icon='PLAY')
         layout.prop(letter, "strength", slider=True)
 
+        layout.row().prop(letter, "drive_kind", expand=True)
         col = layout.column(align=True)
         col.prop(letter, "loop_frames")
         col.prop(letter, "start_frame")
