@@ -119,7 +119,7 @@ def _ensure_turn_keys(obj, keys: Keys) -> None:
         if shape_keys.key_blocks.get(turn_key_name(mode)) is None:
             offsets = key_points(rotate) - rest
             turned = rest.copy()
-            turned[..., :2] += turn_offsets(offsets[..., :2], keys.turns.rates[i], keys.units[m])
+            turned[..., :2] += turn_offsets(offsets[..., :2], keys.turns.rates[i], keys.units[m], y_up=True)
             block = obj.shape_key_add(name=turn_key_name(mode), from_mix=False)
             block.slider_min, block.slider_max, block.value = 0.0, 1.0, 0.0
             for a, attr in enumerate(BEZIER_ATTRIBUTES):

@@ -10,7 +10,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from ..metrics.smoothness import RATE_STEP
-from ..modes.joints import Joints
+from ..modes.joints import MAX_RESTORE, Joints
 from .hold import Hold
 from .periodic import A_MAX, HARMONICS, Drive, phase_groups
 
@@ -108,8 +108,9 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
     with its `strokes` (`StoredBasis.stroke_rates`, `stroke_width_rates`), no stroke's width
     changes by more than WIDTH_BUDGET (`keep_strokes`); with the curve's `check` (a StrokeCheck),
     the drawn strokes are held within WIDTH_BAR (`within_bar`). With a `hold`, its parts keep
-    still: the projection first (so the joints hinge the free parts on the held ones) and again
-    after the stroke budget's per-mode factors (so nothing it rescales can move a held core)."""
+    still: the projection comes first (so the joints hinge the free parts on the held ones), the
+    held parts' share of the motion is given to the free ones (up to MAX_RESTORE), and only
+    whole-drive scaling follows, which keeps the projection."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     if harmonics < 3:
@@ -155,14 +156,25 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
         share = strength * np.array([GAIT_SCALE[m.layer] for m in modes])[:, None] / k[None, :] ** 2
         amplitudes = rng.normal(0.0, 1.0, amplitudes.shape) * a_max * np.sqrt(harmonics) * share
         phases = rng.uniform(-np.pi, np.pi, len(groups))
+    designed = np.linalg.norm(amplitudes)
     if hold is not None:
         amplitudes = hold.project(amplitudes, group)
     if joints is not None:
         still = None if hold is None else np.array([m.part in hold.held for m in modes])
         amplitudes = joints.keep_together(amplitudes, phases[group], still)
-    drive = Drive(amplitudes, phases, group, a_max=a_max)
-    if strokes is not None:
-        drive = keep_strokes(drive, modes, strokes)
     if hold is not None:
-        drive = Drive(hold.project(drive.amplitudes, group), phases, group, a_max=a_max)
+        amplitudes = hold.project(amplitudes, group)  # the hinges' fit leaks a little into the held cores
+        bends = np.array([m.layer != "rigid" for m in modes])
+        if np.linalg.norm(amplitudes[bends]) > 0:
+            # the held parts' share of the motion goes to the free parts' bends (their hinges strain the
+            # joints next to a still part); the strokes' check below still rules
+            lost = max(designed ** 2 - np.linalg.norm(amplitudes) ** 2, 0.0)
+            own = np.linalg.norm(amplitudes[bends])
+            amplitudes[bends] *= min(np.sqrt(own ** 2 + lost) / own, MAX_RESTORE)
+            amplitudes = hold.project(amplitudes, group)
+    drive = Drive(amplitudes, phases, group, a_max=a_max)
+    if strokes is not None and hold is None:
+        # its per-mode factors would move a held drive off the projection: with a hold, the drawn
+        # bar alone scales the whole drive (one factor keeps the held parts and the joints as they are)
+        drive = keep_strokes(drive, modes, strokes)
     return within_bar(drive, check) if check is not None else drive

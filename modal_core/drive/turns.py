@@ -40,11 +40,14 @@ def turn_rates(vertices, weights, fields, modes, part_names) -> np.ndarray:
     return rates
 
 
-def turn_offsets(rotate_offsets: np.ndarray, rate: float, unit: float) -> np.ndarray:
+def turn_offsets(rotate_offsets: np.ndarray, rate: float, unit: float, y_up: bool = False) -> np.ndarray:
     """A turn key's offsets from rest (…, 2): the pull of a half turn, from the rotate key's
-    offsets (its displacement at α = `unit`): (2 / (rate · unit)) · J · offsets."""
+    offsets (its displacement at α = `unit`): (2 / (rate · unit)) · J · offsets. `rate` is the
+    canvas's (y down, as `turn_rates` reads it); in a y-up frame (Blender's, the font's) the same
+    turn runs the other way round, so J changes sign there."""
     offsets = np.asarray(rotate_offsets, float)
-    return (2.0 / (rate * unit)) * np.stack([-offsets[..., 1], offsets[..., 0]], axis=-1)
+    sign = -1.0 if y_up else 1.0
+    return (sign * 2.0 / (rate * unit)) * np.stack([-offsets[..., 1], offsets[..., 0]], axis=-1)
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,8 @@ from ..drive.timeline import key_units
 from ..geometry.outline import CanvasTransform, Outline
 from ..geometry.subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .basis import BasisOptions, ModalBasis, compute_basis
-from .interpolate import FLAT, spread_pinv, windowed_moments
+from .interpolate import FLAT, interpolation_matrix, spread_pinv, windowed_moments
+from .joints import rigid_motion
 
 SMOOTHING = 5.0  # Gaussian σ along the contour, in mesh elements (3: mean E 16° over the bank, 7: 6° but Articulated −12 % and strokes change more)
 
@@ -68,11 +69,33 @@ def handle_displacements(points: np.ndarray, field: np.ndarray, left: np.ndarray
 
 def bezier_displacements(basis: ModalBasis, outline: Outline, smoothing: float = SMOOTHING):
     """Per contour of `outline` (source units), Blender's form — (co, handle_left, handle_right),
-    each (n, 2, n_modes) — of every mode's displacement per px of α."""
+    each (n, 2, n_modes) — of every mode's displacement per px of α.
+
+    A part's rigid mode is its blend weight times one rigid motion, so on the curve it is the
+    weight carried there (smoothed like every field) times that motion, exactly: where the part
+    is rigid its points move rigidly, however far (a real turn keeps its edges' lengths), and the
+    smoothing shapes only the blend across the joints."""
     sigma = smoothing * element_size(basis.mesh) / basis.transform.scale
+    rigid = [m for m, mode in enumerate(basis.modes) if mode.layer == "rigid"]
+    names = list(basis.partition.names)
+    motions = np.array([rigid_motion(basis.fields[:, m], basis.mesh.vertices,
+                                     basis.partition.blend[names.index(basis.modes[m].part)]) for m in rigid])
     out = []
     for contour, (co, left, right) in zip(outline.contours, outline.to_bezier_points()):
-        d = np.einsum("ij,jdm->idm", local_affine_fit(co, sigma), basis.at_source_points(co))  # (n, 2, n_modes)
+        fit = local_affine_fit(co, sigma)
+        d = np.einsum("ij,jdm->idm", fit, basis.at_source_points(co))  # (n, 2, n_modes)
+        if rigid:
+            canvas = basis.transform.to_canvas(co)
+            # the fit can overshoot a blend's ramp (1.02 beside a joint): clipped and renormalized,
+            # the weights stay a partition of unity and are exactly 1 wherever a part is rigid
+            weight = np.clip(fit @ (interpolation_matrix(basis.mesh.vertices, basis.mesh.triangles, canvas)
+                                    @ basis.partition.blend.T), 0.0, 1.0)  # (n, P)
+            weight /= weight.sum(axis=1, keepdims=True)
+            vx, vy, turn = motions.T
+            moved = np.stack([vx[None] - turn[None] * canvas[:, 1:2], vy[None] + turn[None] * canvas[:, 0:1]], axis=1)
+            parts = [names.index(basis.modes[m].part) for m in rigid]
+            d[:, :, rigid] = basis.transform.vectors_from_canvas(
+                np.moveaxis(weight[:, None, parts] * moved, 2, 1)).transpose(0, 2, 1)
         out.append((d, *handle_displacements(co, d, left, right)))
     return out
 
