@@ -201,11 +201,22 @@ def write_drivers(obj) -> None:
         driver.expression = expression
 
 
+def drive_problem(obj) -> str | None:
+    """Why the letter's drive settings cannot play (a spin on a joined part, an expression past
+    Blender's length), with what to do; None when they can."""
+    try:
+        keys_of(obj).expressions(motion_of(obj))
+    except ValueError as exc:
+        return f"'{obj.name}': {exc}"
+    return None
+
+
 def refresh_drivers(obj) -> None:
     """After a drive setting changes: rewrite the drivers if they are what plays (and the curve still
     matches its basis: an older version's sliders meant other sizes, a key deleted by hand leaves
-    nothing to drive; the operators say so)."""
-    if obj.modal_letter.is_modal and is_driven(obj) and letter_matches_basis(obj) is None:
+    nothing to drive; and the settings can play: the operators say what is wrong)."""
+    if obj.modal_letter.is_modal and is_driven(obj) and letter_matches_basis(obj) is None \
+            and drive_problem(obj) is None:
         write_drivers(obj)
 
 

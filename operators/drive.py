@@ -69,7 +69,19 @@ class PresetFields:
                             description="How far the preset moves: 1 as designed")
 
 
-class MKT_OT_apply_preset(PresetFields, ModalCurveOperator, bpy.types.Operator):
+class PlayingOperator(ModalCurveOperator):
+    """An operator that plays the drive: refused, with what to do, while its settings cannot play."""
+
+    def refused(self, obj) -> bool:
+        if super().refused(obj):
+            return True
+        problem = animation.drive_problem(obj)
+        if problem:
+            self.report({'ERROR'}, problem)
+        return problem is not None
+
+
+class MKT_OT_apply_preset(PresetFields, PlayingOperator, bpy.types.Operator):
     """Fill the drive with a preset motion and play it"""
     bl_idname = "mkt.apply_preset"
     bl_label = "Apply Preset"
@@ -86,7 +98,7 @@ class MKT_OT_apply_preset(PresetFields, ModalCurveOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_apply_drive(ModalCurveOperator, bpy.types.Operator):
+class MKT_OT_apply_drive(PlayingOperator, bpy.types.Operator):
     """Play the drive: one sine driver per shape key (a simple expression: no Python, no Auto Run needed)"""
     bl_idname = "mkt.apply_drive"
     bl_label = "Apply Drive"
@@ -106,7 +118,7 @@ class MKT_OT_remove_drive(ModalCurveOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
+class MKT_OT_bake_drive(PlayingOperator, bpy.types.Operator):
     """Bake the drive to keyframes over one loop, repeated by a Cycles modifier"""
     bl_idname = "mkt.bake_drive"
     bl_label = "Bake"
@@ -120,7 +132,7 @@ class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
+class MKT_OT_unbake_drive(PlayingOperator, bpy.types.Operator):
     """Back from keyframes to the live sine drivers"""
     bl_idname = "mkt.unbake_drive"
     bl_label = "Unbake"

@@ -86,10 +86,12 @@ def bezier_displacements(basis: ModalBasis, outline: Outline, smoothing: float =
         d = np.einsum("ij,jdm->idm", fit, basis.at_source_points(co))  # (n, 2, n_modes)
         if rigid:
             canvas = basis.transform.to_canvas(co)
-            # the fit can overshoot a blend's ramp (1.02 beside a joint): clipped and renormalized,
-            # the weights stay a partition of unity and are exactly 1 wherever a part is rigid
-            weight = np.clip(fit @ (interpolation_matrix(basis.mesh.vertices, basis.mesh.triangles, canvas)
+            # the fit overshoots a blend's ramp (1.02 beside a joint) and its Gaussian tails keep it a
+            # hair off 1 everywhere: a smoothstep of it, clipped, is exactly 1 wherever the part is
+            # rigid and still smooth (C¹) where the ramp meets it; renormalized, a partition of unity
+            fitted = np.clip(fit @ (interpolation_matrix(basis.mesh.vertices, basis.mesh.triangles, canvas)
                                     @ basis.partition.blend.T), 0.0, 1.0)  # (n, P)
+            weight = fitted * fitted * (3.0 - 2.0 * fitted)
             weight /= weight.sum(axis=1, keepdims=True)
             vx, vy, turn = motions.T
             moved = np.stack([vx[None] - turn[None] * canvas[:, 1:2], vy[None] + turn[None] * canvas[:, 0:1]], axis=1)
