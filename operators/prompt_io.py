@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..modal_core.blender_side.stored import StoredBasis
+from ..modal_core.drive.hold import held_core
 from ..modal_core.drive.periodic import HARMONICS, Drive
 from ..modal_core.geometry.outline import CanvasTransform
 from ..sds_backend import protocol
@@ -69,6 +70,9 @@ def job_settings(letter, *, steps: int, seed: int, frames: int, frozen_shape: bo
                            "shape_warmup": scaled(rates["shape_warmup"])},
         "preview_every": scaled(defaults["preview_every"]), "checkpoint_every": scaled(defaults["checkpoint_every"]),
         "device": device, "prior": {"kind": "diffusion", "model": model, "allow_download": allow_download},
+        # the letter's directions: what the backend renders is what Blender will play
+        "hold": [part.name for part in letter.parts if part.hold], "turns": letter.real_turns,
+        "spins": [part.spin for part in letter.parts] if any(part.spin for part in letter.parts) else [],
     }
 
 
@@ -106,6 +110,8 @@ def job_for(obj, caption: str, settings: dict) -> dict:
     moved = [stored.transform.to_canvas(key_points(key.key_blocks[m.key])[attributes, points, :2])
              for m in letter.modes]
     bounds = np.cumsum([0, *(3 * n for n in counts)])
+    held = animation.held_parts(letter)
+    core = held_core(stored.weights_at(key_points(key.reference_key)[0, :, :2]), stored.part_names, held)
     try:
         return protocol.new_job(
             caption=caption, letter=letter.letter,
@@ -115,7 +121,9 @@ def job_for(obj, caption: str, settings: dict) -> dict:
             displacements=[((m - rest) / unit).tolist() for m, unit in zip(moved, stored.key_units)],
             point_parts=stored.point_parts[points].tolist(),
             part_names=list(stored.part_names), settings=settings,
-            amplitude_map=stored.amplitude_map.tolist())
+            amplitude_map=stored.amplitude_map.tolist(),
+            hold_core=core[points].tolist() if held else None,  # a handle goes with its point
+            turn_rates=stored.turn_rates().tolist() if letter.real_turns else None)
     except protocol.ProtocolError as exc:
         raise PromptError(str(exc)) from exc
 
@@ -162,7 +170,11 @@ def _settings_written(letter, job_dir, job: dict, result: dict) -> list[tuple]:
             (record, "frames", settings["frames"], "settings.frames"),
             (record, "frozen_shape", settings["frozen_shape"], "settings.frozen_shape"),
             (record, "model", settings["prior"]["model"], "settings.prior.model"),
-            (record, "job_dir", str(job_dir), "the job folder")]
+            (record, "job_dir", str(job_dir), "the job folder"),
+            (letter, "real_turns", settings["turns"], "settings.turns"),
+            *((part, "hold", part.name in settings["hold"], "settings.hold") for part in letter.parts),
+            *((part, "spin", spin, f"settings.spins[{i}]") for i, (part, spin) in
+              enumerate(zip(letter.parts, settings["spins"] or [0] * len(letter.parts))))]
 
 
 def _check_fits_blender(written: list[tuple]) -> None:

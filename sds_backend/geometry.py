@@ -38,3 +38,18 @@ def harmonic_coefficients(amplitudes: torch.Tensor, phases: torch.Tensor, phase_
     angle = 2 * math.pi * speed * k * times[:, None, None] + phases[phase_group][None, :, None]
     raw = (amplitudes[None] * torch.sin(angle)).sum(dim=2)
     return a_max * torch.tanh(raw / (a_max * math.sqrt(harmonics)))
+
+
+def turned_frames(alpha: torch.Tensor, basis: torch.Tensor, turned: list[int], rates: torch.Tensor,
+                  spins: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
+    """Σ_m α_m Φ_m `[F, Q, 2]` with the `turned` rotate modes played as real turns, the formula of
+    `modal_core.drive.turns`: θ = rate·α + 2π·spin·t, and the mode moves its points by
+    (sin θ / rate) Φ + ((1 − cos θ) / rate) JΦ (J a quarter turn on the y-down canvas)."""
+    linear = torch.ones(alpha.shape[1], dtype=alpha.dtype, device=alpha.device)
+    linear[turned] = 0.0
+    out = torch.einsum("fm,mqd->fqd", alpha * linear, basis)
+    field = basis[turned]  # [T, Q, 2]
+    quarter = torch.stack([-field[..., 1], field[..., 0]], dim=-1)
+    angle = alpha[:, turned] * rates + 2 * math.pi * spins * times[:, None]
+    out = out + torch.einsum("ft,tqd->fqd", torch.sin(angle) / rates, field)
+    return out + torch.einsum("ft,tqd->fqd", (1 - torch.cos(angle)) / rates, quarter)

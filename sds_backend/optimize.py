@@ -12,10 +12,11 @@ import math
 import numpy as np
 import torch
 
+from modal_core.drive.hold import hold_of
 from modal_core.geometry.outline import CANVAS_SIZE, Outline
 
 from . import anchors
-from .geometry import harmonic_coefficients, segment_index, split_contours
+from .geometry import harmonic_coefficients, segment_index, split_contours, turned_frames
 from .priors import VideoPrior
 from .protocol import PROTOCOL_VERSION, contour_sizes
 from .raster import composite, coverage
@@ -44,6 +45,20 @@ class ModalOptimization:
         # orthogonal within each phase group); the modes play R⁻¹β.
         self.amplitude_map = torch.tensor(job["basis"].get("amplitude_map", np.eye(n_modes).tolist()),
                                           dtype=torch.float32)
+        # Held parts: the modes play P·R⁻¹β, P the projection that keeps their cores still (the same
+        # one Blender plays the result through), so no step can move them.
+        hold = hold_of(np.moveaxis(np.asarray(job["basis"]["displacements"], float), 0, 2),
+                       job["basis"]["hold_core"], s["hold"]) if s["hold"] else None
+        self.hold_projection = None if hold is None else \
+            torch.tensor(hold.projection(self.phase_group.numpy()), dtype=torch.float32)
+        self.turned = [m for m, rate in enumerate(job["basis"].get("turn_rates", [])) if s["turns"] and rate]
+        if self.turned:
+            parts = job["parts"]["names"]
+            spins = s["spins"] or [0] * len(parts)
+            modes = job["basis"]["modes"]
+            self.turn_rates = torch.tensor([job["basis"]["turn_rates"][m] for m in self.turned], dtype=torch.float32)
+            self.turn_spins = torch.tensor([spins[parts.index(modes[m]["part"])] for m in self.turned],
+                                           dtype=torch.float32)
         g = self.generator
         # the initial drive is drawn for the modes themselves, so the first frames are the letter
         initial = torch.randn(n_modes, s["harmonics"], generator=g) * INITIAL_AMPLITUDE_STD
@@ -78,8 +93,9 @@ class ModalOptimization:
 
     @property
     def amplitudes(self) -> torch.Tensor:
-        """The modes' own amplitudes (n_modes, H), R⁻¹β."""
-        return torch.linalg.solve_triangular(self.amplitude_map, self.coordinates, upper=True)
+        """The modes' own amplitudes (n_modes, H), R⁻¹β, with the held parts projected still."""
+        amplitudes = torch.linalg.solve_triangular(self.amplitude_map, self.coordinates, upper=True)
+        return amplitudes if self.hold_projection is None else self.hold_projection @ amplitudes
 
     def set_amplitudes(self, amplitudes) -> None:
         with torch.no_grad():
@@ -96,7 +112,10 @@ class ModalOptimization:
         return self.source + self.shape(self.source) if self.shape_active else self.source
 
     def frame_points(self, base: torch.Tensor) -> torch.Tensor:
-        return base[None] + torch.einsum("fm,mqd->fqd", self.coefficients(), self.basis)
+        alpha = self.coefficients()
+        if not self.turned:
+            return base[None] + torch.einsum("fm,mqd->fqd", alpha, self.basis)
+        return base[None] + turned_frames(alpha, self.basis, self.turned, self.turn_rates, self.turn_spins, self.times)
 
     def coverage(self, points: torch.Tensor) -> torch.Tensor:
         """Ink of the frames on a canvas of `settings.canvas` px: the letter's layout (CANVAS_SIZE px)

@@ -59,6 +59,9 @@ DEFAULT_SETTINGS = {
     "loss_weights": {"sds": 1.0, "perceptual": 2000.0, "conformal": 2000.0, "edge": 100.0},
     "frozen_shape": False,
     "free_drive": False,  # ablation: a free coefficient per mode and frame instead of harmonics
+    "hold": [],  # parts kept still (modal_core.drive.hold: a projection of the drive; basis.hold_core)
+    "turns": False,  # rotate modes played as real turns (modal_core.drive.turns; basis.turn_rates)
+    "spins": [],  # whole turns per loop of each part, in parts.names order (separate pieces); [] for none
     # the basis the job's modes were computed with (the paper's basis ablations), for the record
     "basis_options": {"orthogonalize": True, "global_only": False, "eigenmodes_per_part": 2},
     "prior": {
@@ -238,6 +241,22 @@ _steps = _number(1, MAX_STEPS, whole=True)
 _step_count = _number(0, MAX_STEPS, whole=True)
 _learning_rate = _number(0, MAX_LEARNING_RATE, above_low=True)
 _loss_weight = _number(0, MAX_LOSS_WEIGHT)
+MAX_SPIN = 16  # whole turns per loop
+
+
+def _names(value, path):
+    if not isinstance(value, list):
+        raise ProtocolError(f"{path} must be a list of part names, got {_shown(value)}")
+    for i, name in enumerate(value):
+        _name(name, f"{path}[{i}]")
+
+
+def _spins(value, path):
+    if not isinstance(value, list):
+        raise ProtocolError(f"{path} must be a list of whole turns per loop, one per part (or empty), "
+                            f"got {_shown(value)}")
+    for i, turns in enumerate(value):
+        _number(-MAX_SPIN, MAX_SPIN, whole=True)(turns, f"{path}[{i}]")
 
 # One rule per setting, in DEFAULT_SETTINGS' shape: validate, run and Blender all check through it.
 SETTINGS_RULES = {
@@ -262,6 +281,9 @@ SETTINGS_RULES = {
                      "edge": _loss_weight},
     "frozen_shape": _flag,
     "free_drive": _flag,
+    "hold": _names,
+    "turns": _flag,
+    "spins": _spins,
     "basis_options": {"orthogonalize": _flag, "global_only": _flag,
                       "eigenmodes_per_part": _number(1, MAX_EIGENMODES_PER_PART, whole=True)},
     "prior": {
@@ -319,11 +341,12 @@ def _check_settings(s: dict) -> None:
 # -- jobs -------------------------------------------------------------------------------------
 def new_job(*, caption: str, letter: str, contours, transform: dict, modes: list[dict],
             displacements, point_parts: list[int], part_names: list[str], settings: dict | None = None,
-            amplitude_map=None) -> dict:
+            amplitude_map=None, hold_core=None, turn_rates=None) -> dict:
     """Assemble and check a job. `displacements[m][q]` is mode m's [dx, dy] at control point q.
     `amplitude_map` (optional, n_modes × n_modes, upper triangular): the optimizer learns
     coordinates β through it and plays R⁻¹β on these modes (`ModalBasis.amplitude_map`: orthogonal
-    within each phase group); without it, the modes' own amplitudes."""
+    within each phase group); without it, the modes' own amplitudes. `hold_core` (a bool per control
+    point, for settings.hold) and `turn_rates` (per mode, for settings.turns) come with them."""
     job = {
         "protocol": PROTOCOL_VERSION,
         "caption": caption,
@@ -331,7 +354,9 @@ def new_job(*, caption: str, letter: str, contours, transform: dict, modes: list
         "outline": {"contours": contours, "fill_rule": "nonzero"},
         "transform": transform,
         "basis": {"modes": modes, "displacements": displacements,
-                  **({"amplitude_map": amplitude_map} if amplitude_map is not None else {})},
+                  **({"amplitude_map": amplitude_map} if amplitude_map is not None else {}),
+                  **({"hold_core": hold_core} if hold_core is not None else {}),
+                  **({"turn_rates": turn_rates} if turn_rates is not None else {})},
         "parts": {"names": part_names, "point_parts": point_parts},
         "settings": merge_settings(settings),
     }
@@ -439,6 +464,7 @@ def validate_job(job: dict) -> None:
     _check_amplitude_map(basis.get("amplitude_map"), len(modes))
 
     settings = merge_settings(job["settings"])
+    _check_directions(settings, basis, part_names, modes, n_points)
     target = settings["prior"]["target"]
     if target is not None:
         _matrix(target["amplitudes"], "settings.prior.target.amplitudes", len(modes), settings["harmonics"])
@@ -446,6 +472,29 @@ def validate_job(job: dict) -> None:
               len(part_names) + 1)
         for g, phase in enumerate(target["phases"]):
             _magnitude(phase, f"settings.prior.target.phases[{g}]")
+
+
+def _check_directions(settings: dict, basis: dict, part_names: list, modes: list, n_points: int) -> None:
+    """Held parts, turns and spins name the job's own parts and bring what they need in the basis."""
+    for i, name in enumerate(settings["hold"]):
+        if name not in part_names:
+            raise ProtocolError(f"settings.hold[{i}] is {_shown(name)}, not one of parts.names "
+                                f"({', '.join(part_names)})")
+    if settings["hold"]:
+        core = basis.get("hold_core")
+        if not (isinstance(core, list) and len(core) == n_points and all(isinstance(c, bool) for c in core)):
+            raise ProtocolError(f"settings.hold needs basis.hold_core: {n_points} true/false, one per control point "
+                                "(true in a held part's core); make the job from Blender again")
+    if settings["turns"]:
+        rates = basis.get("turn_rates")
+        if not isinstance(rates, list) or len(rates) != len(modes):
+            raise ProtocolError(f"settings.turns needs basis.turn_rates: {len(modes)} numbers, radians per px of α "
+                                "of each rotate mode (0 for the others)")
+        for m, rate in enumerate(rates):
+            _magnitude(rate, f"basis.turn_rates[{m}]")
+    if settings["spins"] and (len(settings["spins"]) != len(part_names) or not settings["turns"]):
+        raise ProtocolError(f"settings.spins must give each of the {len(part_names)} parts its turns (or be empty), "
+                            "and needs settings.turns")
 
 
 def _check_amplitude_map(matrix, n_modes: int) -> None:

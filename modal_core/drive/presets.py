@@ -10,7 +10,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from ..metrics.smoothness import RATE_STEP
-from ..modes.joints import MAX_RESTORE, Joints
+from ..modes.joints import Joints
 from .hold import Hold
 from .periodic import A_MAX, HARMONICS, Drive, phase_groups
 
@@ -29,6 +29,7 @@ MAX_BOOST = 2.2  # a mode plays at most this many times its designed size to mak
 WIDTH_BAR = 0.19  # what a drive's drawn strokes are held to, checked (the issue's 20 %, with a margin)
 CHECK_HALVINGS = 6  # bisection steps of the drive's size when the check finds a stroke past WIDTH_BAR
 BUDGET_TIMES = 32  # loop times the budget is checked at (the report's clips have 16 frames)
+HELD_RESTORE = 3.0  # a held drive gives the held parts' share to the free ones, up to this many times their own
 MAX_STRENGTH = 4.0  # the largest preset peak (0.2 of a_max) stays below a_max at this strength
 
 
@@ -109,8 +110,8 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
     changes by more than WIDTH_BUDGET (`keep_strokes`); with the curve's `check` (a StrokeCheck),
     the drawn strokes are held within WIDTH_BAR (`within_bar`). With a `hold`, its parts keep
     still: the projection comes first (so the joints hinge the free parts on the held ones), the
-    held parts' share of the motion is given to the free ones (up to MAX_RESTORE), and only
-    whole-drive scaling follows, which keeps the projection."""
+    held parts' share of the motion is given to the free ones (up to HELD_RESTORE times theirs),
+    and only whole-drive scaling follows, which keeps the projection."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     if harmonics < 3:
@@ -164,14 +165,9 @@ def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonic
         amplitudes = joints.keep_together(amplitudes, phases[group], still)
     if hold is not None:
         amplitudes = hold.project(amplitudes, group)  # the hinges' fit leaks a little into the held cores
-        bends = np.array([m.layer != "rigid" for m in modes])
-        if np.linalg.norm(amplitudes[bends]) > 0:
-            # the held parts' share of the motion goes to the free parts' bends (their hinges strain the
-            # joints next to a still part); the strokes' check below still rules
-            lost = max(designed ** 2 - np.linalg.norm(amplitudes) ** 2, 0.0)
-            own = np.linalg.norm(amplitudes[bends])
-            amplitudes[bends] *= min(np.sqrt(own ** 2 + lost) / own, MAX_RESTORE)
-            amplitudes = hold.project(amplitudes, group)
+        if np.linalg.norm(amplitudes) > 0:
+            # the held parts' share of the motion goes to the free ones (the strokes' check below still rules)
+            amplitudes = amplitudes * min(designed / np.linalg.norm(amplitudes), HELD_RESTORE)
     drive = Drive(amplitudes, phases, group, a_max=a_max)
     if strokes is not None and hold is None:
         # its per-mode factors would move a held drive off the projection: with a hold, the drawn

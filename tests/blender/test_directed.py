@@ -1,4 +1,7 @@
 """Held parts and real turns in Blender (issue #21, items 1 and 4): what the shape keys play."""
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -7,6 +10,7 @@ from modal_core.drive.hold import held_core
 from modal_core.drive.presets import PRESETS
 from tests.blender import harness
 from tests.blender.predict import control_points, evaluated_points
+from tests.blender.test_prompt import assert_plays_the_backends_frames, modal_letter, prefs, tasks  # noqa: F401
 
 LOOP = range(1, 49, 3)
 
@@ -129,3 +133,20 @@ def test_the_dot_of_j_spins_a_whole_turn_per_loop_and_a_joined_part_refuses_to(b
     stem.spin = 1
     with pytest.raises(RuntimeError, match="'stem' is joined to another part"):
         bpy.ops.mkt.apply_drive()
+
+
+def test_a_tiny_prior_job_keeps_the_held_stem_still_and_plays_as_the_backend_rendered_it(bpy, prefs, tasks):
+    obj = modal_letter(bpy, "F")
+    letter = obj.modal_letter
+    next(p for p in letter.parts if p.name == "stem").hold = True
+    letter.real_turns = True
+    assert bpy.ops.mkt.animate_from_prompt(caption="a signpost in the wind", steps=3, seed=1,
+                                           frozen_shape=True) == {'FINISHED'}  # blocks: background mode
+    job = tasks.job_of(obj)
+    assert job.status == tasks.DONE, job.message
+    settings = json.loads((Path(job.job_dir) / "job.json").read_text())["settings"]
+    assert settings["hold"] == ["stem"] and settings["turns"] is True
+    assert_plays_the_backends_frames(bpy, obj, job.job_dir)  # turns and the projection, frame for frame
+    core, free = stem_points(obj)
+    moved = travel(bpy, obj, range(letter.start_frame, letter.start_frame + 16))
+    assert moved[free].max() > 1e-3 and moved[core].max() <= 0.03 * moved[free].max()

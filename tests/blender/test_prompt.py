@@ -95,7 +95,8 @@ def assert_plays_the_backends_frames(bpy, obj, job_dir, loop_frames=16):
         np.testing.assert_allclose(got[:, :2], expected, atol=tolerance, err_msg=f"loop frame {i}")
         np.testing.assert_array_equal(got[:, 2], 0.0)
     drivers = obj.data.shape_keys.animation_data.drivers
-    assert len(drivers) == len(letter.modes)
+    turned = sum(m.kind == "rotate" for m in letter.modes) if letter.real_turns else 0
+    assert len(drivers) == len(letter.modes) + turned  # a turned rotate mode drives its turn key too
     assert all(fc.driver.is_simple_expression and fc.driver.is_valid for fc in drivers)
     return result
 

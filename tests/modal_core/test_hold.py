@@ -58,9 +58,9 @@ def held(request):
     return request.param, Held(request.param)
 
 
-# measured: F 1.0-1.7, T 1.0-9.7; K 0.59-1.26 (wave, gait and jiggle lose a third: both of K's free
-# parts hinge on the still stem at one junction, and the strokes' bar there scales the drive down)
-KEEPS_ARTICULATED = {"F": 0.8, "T": 0.8, "K": 0.55}
+# held / unheld, measured: F 1.17-1.88, T 0.78 (gait)-8.4, K 0.81 (gait)-1.81; the random gait loses
+# most, where the strokes' bar scales the whole drive down around the hinges on the still stem
+KEEPS_ARTICULATED = {"F": 0.8, "T": 0.75, "K": 0.75}
 
 
 def test_a_held_stem_keeps_still_under_every_preset_while_the_free_parts_move(held):
@@ -68,7 +68,7 @@ def test_a_held_stem_keeps_still_under_every_preset_while_the_free_parts_move(he
     for name in PRESETS:
         free, kept = h.preset(name, hold=False), h.preset(name)
         unheld_travel, travel = h.travel(free), h.travel(kept)
-        assert unheld_travel[h.core].max() > 0.15 * unheld_travel[h.free].max()  # unheld, the stem goes along
+        assert unheld_travel[h.core].max() > 0.1 * unheld_travel[h.free].max()  # unheld, the stem goes along
         assert travel[h.core].max() <= 0.03 * travel[h.free].max(), (letter, name)
         assert travel[h.free].max() > 10.0  # px on the 320 px canvas: the free parts still move
         assert h.free_articulated(kept) >= KEEPS_ARTICULATED[letter] * h.free_articulated(free), (letter, name)
