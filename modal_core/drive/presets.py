@@ -76,27 +76,35 @@ def keep_strokes(drive: Drive, modes, rates: np.ndarray) -> Drive:
     return Drive(drive.amplitudes * factor[:, None], drive.phases, drive.phase_group, a_max=drive.a_max)
 
 
+def bar_factor(check, alphas) -> float:
+    """The largest factor in [0, 1] by which a motion, `alphas(factor)` (T, n_modes) at the frames
+    it is checked at, keeps the curve as drawn (`check`, a StrokeCheck) within WIDTH_BAR: 1 when it
+    already is, else by bisection. One factor for every mode keeps the joints together and the
+    motion's shape."""
+    if check.width_change(alphas(1.0)) <= WIDTH_BAR:
+        return 1.0
+    low, high = 0.0, 1.0
+    for _ in range(CHECK_HALVINGS):
+        middle = (low + high) / 2
+        if check.width_change(alphas(middle)) <= WIDTH_BAR:
+            low = middle
+        else:
+            high = middle
+    return low
+
+
 def within_bar(drive: Drive, check) -> Drive:
     """`drive`, played smaller as a whole where the curve as drawn (`check`, a StrokeCheck) still
-    changes a stroke's width past WIDTH_BAR: the budget sums the modes' rates linearly, which in a
-    few drives misjudges a stroke by up to ~10 points. One factor for every mode keeps the joints
-    together and the motion's shape; the largest one within the bar, by bisection."""
+    changes a stroke's width past WIDTH_BAR (`bar_factor`): the budget sums the modes' rates
+    linearly, which in a few drives misjudges a stroke by up to ~10 points."""
     times = drive.loop_times(BUDGET_TIMES)
 
     def scaled(factor):
         return Drive(drive.amplitudes * factor, drive.phases, drive.phase_group, a_max=drive.a_max,
                      speed=drive.speed)
 
-    if check.width_change(drive.coefficients(times)) <= WIDTH_BAR:
-        return drive
-    low, high = 0.0, 1.0
-    for _ in range(CHECK_HALVINGS):
-        middle = (low + high) / 2
-        if check.width_change(scaled(middle).coefficients(times)) <= WIDTH_BAR:
-            low = middle
-        else:
-            high = middle
-    return scaled(low)
+    factor = bar_factor(check, lambda f: scaled(f).coefficients(times))
+    return drive if factor == 1.0 else scaled(factor)
 
 
 def preset_drive(name: str, modes, a_max: float = A_MAX, seed: int = 0, harmonics: int = HARMONICS,
