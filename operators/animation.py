@@ -5,7 +5,8 @@ turns, `motion_of` puts it on the timeline and `modal_core.drive.keys.Keys` says
 plays (a mode key's value is α / its key unit, units kept in the stored basis; a turned rotate
 mode adds a turn key). Drivers are simple expressions of `frame`, so playback needs no Python and
 no "Auto Run". Baking samples the same values at every frame the motion spans; a loop's keys get
-a Cycles modifier (the loop repeats for ever), a once-action's hold its first and last pose.
+a Cycles modifier (the loop repeats for ever), a once-action's and a strike's hold their first and
+last pose.
 """
 import bpy
 import numpy as np
@@ -15,8 +16,9 @@ from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.drive.hold import Hold, held_core, hold_of
 from ..modal_core.drive.keys import Keys, Motion, span_frames
 from ..modal_core.drive.periodic import Drive, phase_groups
+from ..modal_core.drive.strike import Strike, strike, strike_frames
 from ..modal_core.drive.turns import TURN_KEY, Turns, turn_offsets
-from .letter import BEZIER_ATTRIBUTES, key_points, letter_matches_basis, mode_key_offsets
+from .letter import BEZIER_ATTRIBUTES, key_points, letter_matches_basis, mode_key_offsets, stroke_check
 
 
 def held_parts(letter) -> list[str]:
@@ -69,12 +71,33 @@ def key_units(letter) -> np.ndarray:
     return np.asarray(letter["basis"]["key_units"], float)
 
 
+def frames_per_second() -> float:
+    render = bpy.context.scene.render
+    return render.fps / render.fps_base
+
+
+def strike_of(obj, settings=None, delay: float | None = None) -> Strike:
+    """The letter struck as `settings` say (a Strike settings group: its own unless given), every
+    strike late by `delay` frames (its own: a title's stagger, its Offset × its Loop, to the nearest
+    frame, so that every strike lands on a frame), its held parts kept still and its strokes as drawn
+    within the width bar. The pitch is read at the scene's frame rate as it is now: drivers are
+    expressions of frames."""
+    letter = obj.modal_letter
+    settings = settings or letter.strike
+    delay = round(letter.offset * letter.loop_frames) if delay is None else delay
+    stored = StoredBasis.from_record(letter["basis"])
+    return strike(stored.modes, [f + delay for f in strike_frames(settings.frames)], settings.pitch,
+                  settings.damping, frames_per_second(), settings.strength, hold=hold_of_letter(obj, stored),
+                  check=stroke_check(obj, stored))
+
+
 def motion_of(obj) -> Motion:
     """The letter's drive (its Drive kind) on its timeline, held parts kept still: what its keys play."""
     letter = obj.modal_letter
-    hold = hold_of_letter(obj)
     if letter.drive_kind == 'LOOP':
-        return drive_of(letter, hold).on_timeline(drive_start(letter), letter.loop_frames)
+        return drive_of(letter, hold_of_letter(obj)).on_timeline(drive_start(letter), letter.loop_frames)
+    if letter.drive_kind == 'STRIKE':
+        return strike_of(obj)
     raise ValueError(f"the {letter.drive_kind.title()} drive is not available in this build; choose Loop")
 
 
@@ -186,11 +209,16 @@ def is_baked(obj) -> bool:
     return fcurves is not None and any(fcurves.find(path) for path in paths)
 
 
-def write_drivers(obj) -> None:
-    """One driver per key the drive plays: its slider value as a simple expression of `frame`. A turn
-    key that no longer turns is left at rest, undriven."""
+REFUSED: dict[int, str] = {}  # Object.session_uid -> why its edited settings could not be played
+
+
+def write_drivers(obj, motion: Motion | None = None) -> None:
+    """One driver per key the drive plays (`motion`, or the letter's own): its slider value as a
+    simple expression of `frame`. A turn key that no longer turns is left at rest, undriven.
+    ValueError, before anything is written, for settings that cannot play."""
     keys = keys_of(obj)
-    expressions = keys.expressions(motion_of(obj))
+    expressions = keys.expressions(motion or motion_of(obj))
+    REFUSED.pop(obj.session_uid, None)
     _ensure_turn_keys(obj, keys)
     remove_drivers(obj)
     for kb in _key_blocks(obj)[1]:
@@ -206,7 +234,15 @@ def refresh_drivers(obj) -> None:
     matches its basis: an older version's sliders meant other sizes, a key deleted by hand leaves
     nothing to drive; the operators say so)."""
     if obj.modal_letter.is_modal and is_driven(obj) and letter_matches_basis(obj) is None:
-        write_drivers(obj)
+        try:
+            write_drivers(obj)
+        except ValueError as problem:  # half-typed strike frames, say: the last drivers play on
+            REFUSED[obj.session_uid] = str(problem)
+
+
+def refused(obj) -> str | None:
+    """Why the drivers still play the settings as they were before the last edit (shown in the panel)."""
+    return REFUSED.get(obj.session_uid) if is_driven(obj) else None
 
 
 _key_block_counts: dict[int, int] = {}  # Key.session_uid -> shape keys it held at the last update
@@ -251,9 +287,10 @@ def remove_drivers(obj) -> None:
         kb.driver_remove("value")
 
 
-def bake(obj) -> None:
-    """Replace the drivers by keyframes on every frame the motion spans: a loop's repeated by a Cycles
-    modifier, a once-action's holding its first pose before and its last after."""
+def bake(obj) -> np.ndarray:
+    """Replace the drivers by keyframes on every frame the motion spans (the frames keyed): a loop's
+    repeated by a Cycles modifier, a once-action's and a strike's holding their first pose before
+    and their last after."""
     keys, motion = keys_of(obj), motion_of(obj)
     frames = span_frames(motion)
     values = keys.values(motion, frames)
@@ -275,6 +312,7 @@ def bake(obj) -> None:
         if motion.loops:
             fcurve.modifiers.new('CYCLES')
         fcurve.update()
+    return frames
 
 
 def unbake(obj) -> None:
@@ -301,9 +339,9 @@ def stop(obj) -> None:
 
 
 def play(obj) -> None:
-    """The live sine drivers, in place of any baked keyframes."""
-    unbake(obj)
+    """The live drivers, in place of any baked keyframes (kept if the drivers cannot be written)."""
     write_drivers(obj)
+    unbake(obj)
 
 
 def clear(obj) -> None:

@@ -6,21 +6,11 @@ from bpy.props import EnumProperty, FloatProperty, IntProperty
 from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.drive.periodic import phase_groups
 from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS, preset_drive
-from ..modal_core.metrics.smoothness import StrokeCheck
 from . import animation
-from .letter import BLENDER_FILL_RULE, letter_matches_basis, mode_key_offsets
+from .letter import letter_matches_basis, stroke_check
 from .modes import ModalCurveOperator, modal_object
 from .properties import preset_items
 from .title import TITLE_DRIVE, drive_fingerprint, is_overridden
-
-
-def stroke_check(obj, stored: StoredBasis) -> StrokeCheck:
-    """The letter's strokes as Blender draws them: its Basis key, and each mode's key per px of α."""
-    rest, per_alpha = mode_key_offsets(obj, stored)
-    bounds = np.cumsum([0, *(len(spline.bezier_points) for spline in obj.data.splines)])
-    spans = list(zip(bounds[:-1], bounds[1:]))
-    return StrokeCheck([tuple(rest[:, a:b]) for a, b in spans], [tuple(per_alpha[:, a:b]) for a, b in spans],
-                       stored.transform, BLENDER_FILL_RULE)
 
 
 PRESET_FILLED = "preset_filled"  # the drive as a preset last filled it: to refit it when a Hold changes
@@ -92,8 +82,17 @@ class MKT_OT_apply_drive(ModalCurveOperator, bpy.types.Operator):
     bl_label = "Apply Drive"
 
     def apply(self, context, obj):
-        animation.play(obj)
-        return {'FINISHED'}
+        return played(self, obj, animation.play)
+
+
+def played(operator, obj, play) -> set:
+    """`play(obj)`, or its ValueError (settings that cannot play, nothing written) reported."""
+    try:
+        play(obj)
+    except ValueError as problem:
+        operator.report({'ERROR'}, f"'{obj.name}': {problem}")
+        return {'CANCELLED'}
+    return {'FINISHED'}
 
 
 class MKT_OT_remove_drive(ModalCurveOperator, bpy.types.Operator):
@@ -107,16 +106,19 @@ class MKT_OT_remove_drive(ModalCurveOperator, bpy.types.Operator):
 
 
 class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
-    """Bake the drive to keyframes over one loop, repeated by a Cycles modifier"""
+    """Bake the drive to keyframes: a loop over one loop, repeated by a Cycles modifier; a strike over
+    its whole ring-down"""
     bl_idname = "mkt.bake_drive"
     bl_label = "Bake"
 
     def apply(self, context, obj):
-        animation.bake(obj)
+        try:
+            frames = animation.bake(obj)
+        except ValueError as problem:
+            self.report({'ERROR'}, f"'{obj.name}': {problem}")
+            return {'CANCELLED'}
         context.scene.frame_set(context.scene.frame_current)  # show the baked values now
-        letter = obj.modal_letter
-        self.report({'INFO'}, f"Baked {len(letter.modes)} shape keys over frames {letter.start_frame}-"
-                              f"{letter.start_frame + letter.loop_frames}")
+        self.report({'INFO'}, f"Baked {len(obj.modal_letter.modes)} shape keys over frames {frames[0]}-{frames[-1]}")
         return {'FINISHED'}
 
 
@@ -128,8 +130,7 @@ class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
     checks = ((animation.is_baked, "Nothing is baked"),)
 
     def apply(self, context, obj):
-        animation.play(obj)
-        return {'FINISHED'}
+        return played(self, obj, animation.play)
 
 
 classes = (

@@ -19,6 +19,7 @@ from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.drive.timeline import slider_ranges
 from ..modal_core.errors import TitleError
 from ..modal_core.geometry.outline import Outline, fill_rule_like
+from ..modal_core.metrics.smoothness import StrokeCheck
 from ..modal_core.modes.curve_modes import ModalCurve
 from ..modal_core.title import GlyphCluster, glyph_clusters, splines_by_cluster
 
@@ -260,6 +261,15 @@ def mode_key_offsets(obj, stored: StoredBasis) -> tuple[np.ndarray, np.ndarray]:
     rest = key_points(key.reference_key)[:, :, :2]
     moved = np.stack([key_points(key.key_blocks[mode.key])[:, :, :2] for mode in obj.modal_letter.modes], axis=-1)
     return rest, (moved - rest[..., None]) / stored.key_units
+
+
+def stroke_check(obj, stored: StoredBasis) -> StrokeCheck:
+    """The letter's strokes as Blender draws them: its Basis key, and each mode's key per px of α."""
+    rest, per_alpha = mode_key_offsets(obj, stored)
+    bounds = np.cumsum([0, *(len(spline.bezier_points) for spline in obj.data.splines)])
+    spans = list(zip(bounds[:-1], bounds[1:]))
+    return StrokeCheck([tuple(rest[:, a:b]) for a, b in spans], [tuple(per_alpha[:, a:b]) for a, b in spans],
+                       stored.transform, BLENDER_FILL_RULE)
 
 
 def letter_matches_basis(obj) -> str | None:

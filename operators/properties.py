@@ -12,6 +12,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
 
 from ..modal_core.drive.periodic import A_MAX, HARMONICS
 from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS
+from ..modal_core.drive.strike import MAX_DAMPING
 from ..modal_core.drive.timeline import A_MAX_LIMIT
 from ..modal_core.title import STAGGER_DIRECTIONS
 from . import animation, tasks
@@ -77,6 +78,24 @@ class MKT_PartProperties(bpy.types.PropertyGroup):
                                   "its drive; needs Real Turns")
 
 
+class MKT_StrikeProperties(bpy.types.PropertyGroup):
+    """A strike (`modal_core.drive.strike`): when, at what pitch, how long it rings, how hard."""
+    frames: StringProperty(name="Strike Frames", default="1", update=_drive_changed,
+                           description="The frames the letter is struck at, like 1, 49, 97 (each strike adds its "
+                                       "ring to what still rings; drivers hold three, Bake any number)")
+    pitch: FloatProperty(name="Pitch", default=1.5, min=0.01, soft_max=6.0, precision=2, update=_drive_changed,
+                         description="Rings per second of the letter's softest mode (Hz, at the scene's frame rate); "
+                                     "every other mode rings higher, at the root of its eigenvalue's ratio")
+    damping: FloatProperty(name="Damping", default=0.05, min=0.001, max=MAX_DAMPING, soft_max=0.3, precision=3,
+                           update=_drive_changed,
+                           description="Damping ratio of every mode: how fast the ring dies down (0.01 rings for "
+                                       "long, 0.3 stops within a few swings)")
+    strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
+                            update=_drive_changed,
+                            description="How hard the strike is: 1 as designed (strokes stay within the width bar "
+                                        "however hard)")
+
+
 class MKT_PromptProperties(bpy.types.PropertyGroup):
     """The Animate from Prompt result on this object: written only when a result is applied."""
     caption: StringProperty(name="Caption", description="What the letter was asked to do")
@@ -99,6 +118,7 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
                                description="Phase of the whole-letter mode")
     drive_kind: EnumProperty(name="Drive", items=DRIVE_KINDS, update=_drive_changed,
                              description="How the modes play: a loop, an action once, or a strike that rings down")
+    strike: PointerProperty(type=MKT_StrikeProperties)
     loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480, update=_drive_changed,
                              description="Length of one seamless loop, in frames")
     start_frame: IntProperty(name="Start", default=1, update=_drive_changed,
@@ -116,8 +136,8 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
                             description="How far the preset moves: 1 as designed, 0 still, 2 twice as far")
     offset: FloatProperty(name="Offset", default=0.0, soft_min=0.0, soft_max=1.0, update=_drive_changed,
-                          description="How late this letter plays the loop, as a fraction of it (a title's stagger "
-                                      "sets it)")
+                          description="How late this letter plays the loop (or is struck), as a fraction of its "
+                                      "Loop (a title's stagger sets it)")
     title: PointerProperty(type=bpy.types.Object, poll=_empties, name="Title",
                            description="The title this letter is a glyph of (none for a single letter)")
     glyph_position: IntProperty(name="Glyph", min=0, description="The glyph's place in its title, from 0")
@@ -136,6 +156,9 @@ class MKT_TitleProperties(bpy.types.PropertyGroup):
                             description="The text object the title was computed from")
     collection: PointerProperty(type=bpy.types.Collection, name="Collection",
                                 description="The collection that holds the title's empty and glyphs")
+    drive_kind: EnumProperty(name="Drive", items=DRIVE_KINDS,
+                             description="How the glyphs play: a loop, an action once, or a strike that rings down")
+    strike: PointerProperty(type=MKT_StrikeProperties)
     preset: EnumProperty(name="Preset", items=preset_items(), description="A motion that needs no model")
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the random gait")
     strength: FloatProperty(name="Strength", default=1.0, min=0.0, soft_max=2.0, max=MAX_STRENGTH,
@@ -147,7 +170,8 @@ class MKT_TitleProperties(bpy.types.PropertyGroup):
                             description="Which way the motion travels through the title")
     stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
     loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480,
-                             description="Length of one seamless loop, in frames (every glyph's)")
+                             description="Length of one seamless loop, in frames (every glyph's); a strike's "
+                                         "stagger spans this many frames at stagger 1")
     start_frame: IntProperty(name="Start", default=1, description="Frame at which the title's loop starts")
     speed: IntProperty(name="Speed", default=1, min=1, soft_max=8,
                        description="Cycles of the lowest harmonic per loop (whole numbers keep the loop seamless)")
@@ -162,6 +186,7 @@ class MKT_TitleProperties(bpy.types.PropertyGroup):
 classes = (
     MKT_ModeProperties,
     MKT_PartProperties,
+    MKT_StrikeProperties,
     MKT_PromptProperties,
     MKT_LetterProperties,
     MKT_TitleProperties,

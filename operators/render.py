@@ -7,6 +7,8 @@ reuses the same camera, light, material and world, so it only re-frames.
 import bpy
 from mathutils import Euler, Vector
 
+from ..modal_core.drive.keys import span_frames
+from . import animation
 from .modes import ModalCurveOperator
 
 CAMERA, LIGHT, INK, WORLD = "Modal Camera", "Modal Light", "Modal Ink", "Modal World"
@@ -51,7 +53,9 @@ def _world():
 
 def frame_letters(scene, objects) -> None:
     """Camera, light, material and world for the letters (one, or a title's glyphs, facing the way
-    the first faces); the scene's frame range becomes one loop."""
+    the first faces); the scene's frame range becomes one loop (a strike: its ring-down). ValueError,
+    before anything is written, for a strike whose settings cannot play."""
+    frames = frame_range(objects)
     corners = [obj.matrix_world @ Vector(c) for obj in objects for c in obj.bound_box]
     centre = sum(corners, Vector()) / len(corners)
     rotation = objects[0].matrix_world.to_quaternion()
@@ -87,18 +91,31 @@ def frame_letters(scene, objects) -> None:
     scene.world = _world()
     # Graphic, not photographic: colours as chosen, paper stays paper (Filmic/AgX would grey it).
     scene.view_settings.view_transform = 'Standard'
+    scene.frame_start, scene.frame_end = frames
+
+
+def frame_range(objects) -> tuple[int, int]:
+    """The frames to render: one loop of the first letter's; a strike's every glyph's, to the end of
+    its ring-down (the last glyph struck rings last)."""
     letter = objects[0].modal_letter
-    scene.frame_start, scene.frame_end = letter.start_frame, letter.start_frame + letter.loop_frames - 1
+    if letter.drive_kind != 'STRIKE':
+        return letter.start_frame, letter.start_frame + letter.loop_frames - 1
+    spans = [span_frames(animation.motion_of(obj)) for obj in objects]
+    return int(min(s[0] for s in spans)), int(max(s[-1] for s in spans))
 
 
 class MKT_OT_setup_render(ModalCurveOperator, bpy.types.Operator):
     """Frame the letter with a camera and a light, give it an ink material if it has none, and set the
-    frame range to one loop (Cycles and EEVEE)"""
+    frame range to one loop or the strike's ring-down (Cycles and EEVEE)"""
     bl_idname = "mkt.setup_render"
     bl_label = "Set Up Render"
 
     def apply(self, context, obj):
-        frame_letters(context.scene, [obj])
+        try:
+            frame_letters(context.scene, [obj])
+        except ValueError as problem:
+            self.report({'ERROR'}, f"'{obj.name}': {problem}")
+            return {'CANCELLED'}
         return {'FINISHED'}
 
 

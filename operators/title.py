@@ -10,6 +10,7 @@ by its stagger offset (`title_drive`).
 import bpy
 import numpy as np
 
+from ..modal_core.drive.strike import strike_frames
 from .letter import is_modal_curve, letter_matches_basis, make_modal_letter, place_like, uneditable
 
 TITLE_DRIVE = "title_drive"  # on a glyph: its drive as the title last wrote it, to tell an override
@@ -55,8 +56,15 @@ def make_title(context, text, glyphs, curves, overrides, name: str):
 def drive_fingerprint(letter) -> list[float]:
     """Every number the glyph's drive plays, flat: what the title wrote, or an override."""
     amplitudes = [a for mode in letter.modes for a in mode.amplitudes]
+    strike = letter.strike
+    try:
+        strikes = list(strike_frames(strike.frames))
+    except ValueError:  # frames that cannot play: unlike any the title wrote
+        strikes = [float("nan")]
     return [*amplitudes, *(part.phase for part in letter.parts), letter.whole_phase, letter.loop_frames,
-            letter.start_frame, letter.speed, letter.a_max, letter.offset]
+            letter.start_frame, letter.speed, letter.a_max, letter.offset,
+            letter.bl_rna.properties["drive_kind"].enum_items.find(letter.drive_kind), strike.pitch, strike.damping,
+            strike.strength, *strikes]
 
 
 def is_overridden(obj) -> bool:

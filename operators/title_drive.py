@@ -1,4 +1,5 @@
-"""The title's drive: a preset staggered through its glyphs; remove, bake, unbake, Set Up Render.
+"""The title's drive: a preset or a strike staggered through its glyphs; remove, bake, unbake, Set Up
+Render.
 
 Every glyph is checked before any is written, so a refused operator leaves the whole title as it
 was; the stagger is each glyph's Offset (`modal_core.title.stagger`).
@@ -59,6 +60,7 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
         for obj, offset in zip(glyphs, offsets):
             fill_preset(obj, self.preset, self.seed, self.strength)
             letter = obj.modal_letter
+            letter.drive_kind = 'LOOP'
             letter.loop_frames, letter.start_frame, letter.speed = (settings.loop_frames, settings.start_frame,
                                                                     settings.speed)
             letter.offset = float(offset)
@@ -74,6 +76,40 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
         return {'FINISHED'}
 
 
+STRIKE_FIELDS = ("frames", "pitch", "damping", "strength")
+
+
+class MKT_OT_strike_title(TitleOperator, bpy.types.Operator):
+    """Strike every glyph as the title's Strike settings say, each later by its stagger (its Offset × the
+    title's Loop frames), and play the rings"""
+    bl_idname = "mkt.strike_title"
+    bl_label = "Strike Title"
+
+    def apply(self, context, title, glyphs):
+        settings = title.modal_title
+        offsets = stagger_offsets(len(glyphs), settings.stagger, settings.direction, settings.stagger_seed)
+        try:  # every glyph's strike first: a refused one leaves the whole title as it was
+            strikes = [animation.strike_of(obj, settings.strike, round(offset * settings.loop_frames))
+                       for obj, offset in zip(glyphs, offsets)]
+            for obj, struck in zip(glyphs, strikes):
+                animation.keys_of(obj).expressions(struck)
+        except ValueError as problem:
+            self.report({'ERROR'}, f"'{title.name}': {problem}")
+            return {'CANCELLED'}
+        for obj, offset, struck in zip(glyphs, offsets, strikes):
+            animation.stop(obj)  # drivers off first, so the settings written do not rewrite them at every field
+            letter = obj.modal_letter
+            letter.drive_kind = 'STRIKE'
+            for field in STRIKE_FIELDS:
+                setattr(letter.strike, field, getattr(settings.strike, field))
+            letter.loop_frames, letter.offset = settings.loop_frames, float(offset)
+            animation.write_drivers(obj, struck)
+            letter[TITLE_DRIVE] = drive_fingerprint(letter)
+        self.report({'INFO'}, f"Struck '{title.name}' ({len(glyphs)} glyphs) at frames {settings.strike.frames}, "
+                              f"stagger {settings.stagger:g} {settings.direction.replace('_', ' ').lower()}")
+        return {'FINISHED'}
+
+
 class MKT_OT_remove_title_drive(TitleOperator, bpy.types.Operator):
     """Remove every glyph's drivers and baked keyframes: the title at rest"""
     bl_idname = "mkt.remove_title_drive"
@@ -86,7 +122,8 @@ class MKT_OT_remove_title_drive(TitleOperator, bpy.types.Operator):
 
 
 class MKT_OT_bake_title(TitleOperator, bpy.types.Operator):
-    """Bake every glyph's drive to keyframes over one loop, repeated by a Cycles modifier"""
+    """Bake every glyph's drive to keyframes: a loop over one loop, repeated by a Cycles modifier; a strike
+    over its whole ring-down"""
     bl_idname = "mkt.bake_title"
     bl_label = "Bake"
 
@@ -114,17 +151,22 @@ class MKT_OT_unbake_title(TitleOperator, bpy.types.Operator):
 
 class MKT_OT_setup_title_render(TitleOperator, bpy.types.Operator):
     """Frame the whole title with a camera and a light, give glyphs without a material the ink, and set
-    the frame range to one loop (Cycles and EEVEE)"""
+    the frame range to one loop or the strike's ring-down (Cycles and EEVEE)"""
     bl_idname = "mkt.setup_title_render"
     bl_label = "Set Up Render"
 
     def apply(self, context, title, glyphs):
-        frame_letters(context.scene, glyphs)
+        try:
+            frame_letters(context.scene, glyphs)
+        except ValueError as problem:
+            self.report({'ERROR'}, f"'{title.name}': {problem}")
+            return {'CANCELLED'}
         return {'FINISHED'}
 
 
 classes = (
     MKT_OT_apply_title_preset,
+    MKT_OT_strike_title,
     MKT_OT_setup_title_render,
     MKT_OT_remove_title_drive,
     MKT_OT_bake_title,

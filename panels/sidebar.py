@@ -98,21 +98,30 @@ class MKT_PT_title(_TitlePanel, bpy.types.Panel):
         col.label(text=f"'{title.name}': {len(glyphs)} glyphs", icon='OUTLINER_COLLECTION')
         if settings.source:
             col.label(text=f"from '{settings.source.name}'", icon='FONT_DATA')
-        row = layout.row(align=True)
-        row.prop(settings, "preset", text="")
-        if settings.preset == 'gait':
-            row.prop(settings, "seed")
-        row.operator("mkt.apply_title_preset", text="", icon='PLAY')
-        layout.prop(settings, "strength", slider=True)
+        layout.row().prop(settings, "drive_kind", expand=True)
+        strikes = settings.drive_kind == 'STRIKE'
+        if strikes:
+            draw_strike(layout, settings.strike)
+            layout.operator("mkt.strike_title", icon='PLAY')
+        else:
+            row = layout.row(align=True)
+            row.prop(settings, "preset", text="")
+            if settings.preset == 'gait':
+                row.prop(settings, "seed")
+            row.operator("mkt.apply_title_preset", text="", icon='PLAY')
+            layout.prop(settings, "strength", slider=True)
         row = layout.row(align=True)
         row.prop(settings, "stagger")
         row.prop(settings, "direction", text="")
         if settings.direction == 'RANDOM':
             layout.prop(settings, "stagger_seed")
         col = layout.column(align=True)
-        col.prop(settings, "loop_frames")
-        col.prop(settings, "start_frame")
-        col.prop(settings, "speed")
+        if strikes:  # a strike counts its stagger in frames: the Loop is its span
+            col.prop(settings, "loop_frames", text="Stagger Span")
+        else:
+            col.prop(settings, "loop_frames")
+            col.prop(settings, "start_frame")
+            col.prop(settings, "speed")
         edited = [obj.modal_letter.letter for obj in glyphs if is_overridden(obj)]
         if edited:
             wrapped_label(layout, f"Edited on their own: {' '.join(edited)} (▶ overwrites them)", icon='INFO')
@@ -176,19 +185,24 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
         layout = self.layout
         obj = modal_object(context)
         letter = obj.modal_letter
-        row = layout.row(align=True)
-        row.prop(letter, "preset", text="")
-        if letter.preset == 'gait':
-            row.prop(letter, "seed")
-        row.operator("mkt.apply_preset", text="", icon='PLAY')
-        layout.prop(letter, "strength", slider=True)
-
         layout.row().prop(letter, "drive_kind", expand=True)
-        col = layout.column(align=True)
-        col.prop(letter, "loop_frames")
-        col.prop(letter, "start_frame")
-        col.prop(letter, "speed")
-        col.prop(letter, "a_max")
+        if letter.drive_kind == 'STRIKE':
+            draw_strike(layout, letter.strike)
+            problem = animation.refused(obj)
+            if problem:
+                wrapped_label(layout, f"Still playing the last settings: {problem}", icon='ERROR')
+        else:
+            row = layout.row(align=True)
+            row.prop(letter, "preset", text="")
+            if letter.preset == 'gait':
+                row.prop(letter, "seed")
+            row.operator("mkt.apply_preset", text="", icon='PLAY')
+            layout.prop(letter, "strength", slider=True)
+            col = layout.column(align=True)
+            col.prop(letter, "loop_frames")
+            col.prop(letter, "start_frame")
+            col.prop(letter, "speed")
+            col.prop(letter, "a_max")
         layout.prop(letter, "real_turns")
 
         driven, baked = animation.is_driven(obj), animation.is_baked(obj)
@@ -200,6 +214,15 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
         row.operator("mkt.unbake_drive", icon='DRIVER')
         layout.label(text="Playing: keyframes (baked)" if baked else
                      "Playing: sine drivers" if driven else "Still: sliders are free", icon='INFO')
+
+
+def draw_strike(layout, strike) -> None:
+    """A strike's settings (a letter's or a title's)."""
+    layout.prop(strike, "frames", icon='KEYFRAME')
+    col = layout.column(align=True)
+    col.prop(strike, "pitch")
+    col.prop(strike, "damping", slider=True)
+    col.prop(strike, "strength", slider=True)
 
 
 class MKT_PT_drive_amplitudes(_IntactSubpanel, bpy.types.Panel):
