@@ -6,7 +6,8 @@ folder, exactly as a designer would use it: Compute Modes, a preset, Set Up Rend
 `K_loop.gif` (one seamless loop), `K_strip.png` (eight frames of it side by side) and
 `K_loop.blend` (which plays without the extension: its drivers are simple expressions). Then
 `title_loop.gif`: the title "Hello" (built-in font) waving, the wave staggered left to right
-through its glyphs. Then
+through its glyphs. Then `strike.gif`: K struck at frames 1 and 37, every mode ringing at its own
+pitch and dying down (the GIF plays the whole ring-down, then starts again). Then
 `presets_sheet.png`: every preset (columns) on K A R S W (rows) in the built-in font, four frames
 of the loop each, drawn from the curve Blender evaluates; and `smoothness_builtin.json`, the
 smoothness measure (`modal_core.metrics.smoothness`) of the same clips over 16 frames.
@@ -36,6 +37,7 @@ STRIP_FRAMES = 8
 SHEET_FRAMES = (0, 4, 8, 12)  # of a 16-frame loop
 MEASURED_FRAMES = 16
 TITLE_STAGGER = 0.5  # half a loop from the H to the o: the wave reads as travelling
+STRIKE_FRAMES = "1, 37"  # struck again while the first ring is still dying down
 
 
 def presets_sheet(bpy, out: Path) -> list[dict]:
@@ -104,6 +106,20 @@ def title_loop(bpy, args) -> None:
     print(f"wrote {args.out / 'title_loop.gif'} and {args.out / 'title_loop.blend'}")
 
 
+def strike_ring(bpy, args) -> None:
+    """K struck twice, ringing down at its own pitches, rendered with Cycles over the whole ring-down."""
+    harness.text_object("K")
+    bpy.ops.mkt.compute_modes()
+    letter = bpy.context.active_object.modal_letter
+    letter.drive_kind = 'STRIKE'
+    strike = letter.strike
+    strike.frames, strike.pitch, strike.damping, strike.strength = STRIKE_FRAMES, 1.5, 0.1, 1.5
+    bpy.ops.mkt.apply_drive()
+    bpy.ops.mkt.setup_render()
+    render_loop(bpy, args.out / "strike.gif")
+    print(f"wrote {args.out / 'strike.gif'}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tests.blender.demo", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -138,6 +154,9 @@ def main(argv=None) -> int:
 
     fresh_scene(bpy, args, 2 * args.size)
     title_loop(bpy, args)
+
+    fresh_scene(bpy, args, args.size)
+    strike_ring(bpy, args)
 
     measured = presets_sheet(bpy, args.out)
     (args.out / "smoothness_builtin.json").write_text(json.dumps(measured, indent=1, default=float))

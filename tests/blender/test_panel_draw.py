@@ -452,8 +452,24 @@ def title_glyph_edited(bpy, tasks, tmp_path):
     return glyph
 
 
+def struck(bpy, tasks, tmp_path):
+    """A strike playing, then edited to more strikes than a driver holds: the last drivers play on."""
+    obj = modal_letter(bpy)
+    obj.modal_letter.drive_kind = 'STRIKE'
+    assert bpy.ops.mkt.apply_drive() == {'FINISHED'}
+    obj.modal_letter.strike.frames = "1, 20, 40, 60"
+    return obj
+
+
+def title_struck(bpy, tasks, tmp_path):
+    """The title with its Strike drive chosen."""
+    title = title_made(bpy, tasks, tmp_path)
+    title.modal_title.drive_kind = 'STRIKE'
+    return title
+
+
 STATES = (no_object, text, modal, driven_by_gait, baked, job_running, job_failed, result_recorded, key_deleted,
-          shape_keys_cleared, setup_running, title_made, title_glyph_edited)
+          shape_keys_cleared, setup_running, title_made, title_glyph_edited, struck, title_struck)
 SIDEBAR = ("MKT_PT_letter", "MKT_PT_modes", "MKT_PT_drive", "MKT_PT_drive_amplitudes", "MKT_PT_prompt",
            "MKT_PT_render")
 ALWAYS = ("MKT_PT_letter.draw", "MKT_Preferences.draw", "STATUSBAR_HT_header+status.draw",
@@ -586,7 +602,8 @@ def _expect_title(obj, drawn, tasks):
         ("mkt.compute_modes", True)]  # again, from the title
     title = drawn["MKT_PT_title.draw"]
     assert title.texts == ["'Text Modes': 3 glyphs", "from 'Text'"]
-    assert title.properties == ["preset", "strength", "stagger", "direction", "loop_frames", "start_frame", "speed"]
+    assert title.properties == ["drive_kind", "preset", "strength", "stagger", "direction", "loop_frames",
+                                "start_frame", "speed"]
     assert title.operators == [(op, True) for op in TITLE_OPERATORS]
     assert any(op == "mkt.animate_title_from_prompt" for op, _ in drawn["MKT_PT_title_prompt.draw"].operators)
 
@@ -601,7 +618,31 @@ def _expect_glyph(obj, drawn, tasks):
     assert drawn["MKT_PT_drive.draw"].texts == ["Playing: sine drivers"]
 
 
-EXPECTED = {"no_object": _expect_no_letter, "title_made": _expect_title, "title_glyph_edited": _expect_glyph, "text": _expect_no_letter, "setup_running": _expect_no_letter,
+def _expect_struck(obj, drawn, tasks):
+    _expect_driven_strike(obj, drawn, tasks)
+    drive = drawn["MKT_PT_drive.draw"]
+    assert drive.properties[:5] == ["drive_kind", "frames", "pitch", "damping", "strength"]
+    assert "preset" not in drive.properties and "loop_frames" not in drive.properties
+    assert "4 strikes do not fit, 3 do" in " ".join(drive.texts)  # why the edit does not play yet
+
+
+def _expect_driven_strike(obj, drawn, tasks):
+    assert sorted(drawn) == sorted(ALL)
+    drive = drawn["MKT_PT_drive.draw"]
+    assert drive.texts[-1] == "Playing: sine drivers"
+    assert [op for op, _ in drive.operators] == ["mkt.apply_drive", "mkt.remove_drive", "mkt.bake_drive",
+                                                 "mkt.unbake_drive"]  # no preset: a strike needs none
+
+
+def _expect_title_struck(obj, drawn, tasks):
+    title = drawn["MKT_PT_title.draw"]
+    assert title.properties == ["drive_kind", "frames", "pitch", "damping", "strength", "stagger", "direction",
+                                "loop_frames"]
+    assert title.of("prop")[-1].arguments["text"] == "Stagger Span"
+    assert title.operators == [(op, True) for op in ["mkt.strike_title", *TITLE_OPERATORS[1:]]]
+
+
+EXPECTED = {"struck": _expect_struck, "title_struck": _expect_title_struck, "no_object": _expect_no_letter, "title_made": _expect_title, "title_glyph_edited": _expect_glyph, "text": _expect_no_letter, "setup_running": _expect_no_letter,
             "modal": _expect_still, "driven_by_gait": _expect_driven, "baked": _expect_baked,
             "job_running": _expect_running, "job_failed": _expect_failed, "result_recorded": _expect_result,
             "key_deleted": _expect_damaged, "shape_keys_cleared": _expect_damaged}

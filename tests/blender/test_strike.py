@@ -125,7 +125,7 @@ def test_bake_keys_the_whole_ring_down_as_the_drivers_play_it(bpy, extension):
     assert len(fcurves) == len(obj.modal_letter.modes)
     assert all(len(fc.modifiers) == 0 and len(fc.keyframe_points) == len(frames) for fc in fcurves)  # no loop
     baked = sliders(bpy, obj, frames)
-    np.testing.assert_allclose(baked, driven, atol=1e-6)
+    np.testing.assert_allclose(baked, driven, atol=slider_tolerance(bpy))  # 5.0 writes tiny driven values as 0
     after = sliders(bpy, obj, [frames[-1] + 50])[0]
     np.testing.assert_allclose(after, baked[-1], atol=1e-7)  # holds its last pose, within 1 % of the ring
     assert np.abs(after).max() <= 0.02 * np.abs(driven).max()

@@ -34,10 +34,14 @@ def expected_hz(modes, pitch=PITCH):
 
 
 def zero_crossings(samples) -> np.ndarray:
-    """Frames (fractional, linear between samples) where the sampled ring changes sign."""
+    """Frames (fractional, linear between samples) where the sampled ring changes sign; a sample
+    that is exactly 0 (Blender 5.0 writes a tiny driven value so) lies between its neighbours."""
     x = np.asarray(samples, float)
-    i = np.flatnonzero(np.sign(x[:-1]) * np.sign(x[1:]) < 0)
-    return i + x[i] / (x[i] - x[i + 1])
+    nonzero = np.flatnonzero(x)
+    a, b = nonzero[:-1], nonzero[1:]
+    change = np.sign(x[a]) != np.sign(x[b])
+    a, b = a[change], b[change]
+    return a + (b - a) * x[a] / (x[a] - x[b])
 
 
 def measured_ring(samples, fps=FPS) -> tuple[float, float]:
