@@ -10,7 +10,7 @@ PY := $(VENV)/bin/python
 # its driver expressions and stored records are tested under it too, with modal_core's other pins.
 NUMPY2 := 2.4.4
 NUMPY2_VENV := .venv-numpy2
-NUMPY2_TESTS := $(addprefix tests/modal_core/,test_drive.py test_presets.py test_timeline.py test_curve_modes.py test_stored.py test_smoothness.py test_joints.py)
+NUMPY2_TESTS := $(addprefix tests/modal_core/,test_drive.py test_presets.py test_timeline.py test_curve_modes.py test_stored.py test_smoothness.py test_joints.py test_strike.py)
 REQUIREMENTS := requirements-core.txt requirements-backend.txt requirements-test.txt requirements-blender-$(BLENDER).txt
 
 # The extension: Blender's own tool (inside the bpy wheel) builds one zip per platform into
@@ -61,6 +61,7 @@ demo: extension
 	$(PY) -m tests.blender.demo --out out
 	@echo "demo: open out/K_loop.gif (K, built-in font, Cycles) and out/K_loop.blend in Blender;"
 	@echo "      out/title_loop.gif the title Hello, the wave staggered left to right (+ out/title_loop.blend),"
+	@echo "      out/strike.gif K struck at frames 1 and 37, ringing down at its own pitches,"
 	@echo "      out/presets_sheet.png shows every preset on K A R S W (built-in font, as Blender plays them),"
 	@echo "      out/K_modes.png every mode of K at slider +-1, out/parts_dejavu_sans.png the parts of A-Z"
 	@echo "      out/parts_lowercase.png and out/parts_digits.png the parts of a-z and 0-9 (DejaVu Sans)"
