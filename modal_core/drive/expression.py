@@ -15,12 +15,12 @@ EXPRESSION_DIGITS = 10
 MAX_EXPRESSION = 255  # Blender cuts a driver expression longer than this
 
 
-def number(x: float) -> str:
-    return format(float(x), f".{EXPRESSION_DIGITS}g")
+def number(x: float, digits: int = EXPRESSION_DIGITS) -> str:
+    return format(float(x), f".{digits}g")
 
 
-def signed(x: float) -> str:
-    text = number(x)
+def signed(x: float, digits: int = EXPRESSION_DIGITS) -> str:
+    text = number(x, digits)
     return text if text.startswith("-") else "+" + text
 
 
@@ -49,10 +49,14 @@ def _smoothstep(low, high, x):
 # Blender's simple-expression functions that the drives use, in numpy: what tests and checks
 # evaluate an expression with (`evaluate`), frame by frame or on an array of frames at once.
 SIMPLE_FUNCTIONS = {"sin": np.sin, "cos": np.cos, "exp": np.exp, "min": np.minimum, "max": np.maximum,
-                    "clamp": _clamp, "smoothstep": _smoothstep, "pi": np.pi, "abs": np.abs, "floor": np.floor}
+                    "clamp": _clamp, "smoothstep": _smoothstep, "pi": np.pi, "abs": np.abs, "floor": np.floor, "pow": np.power}
 
 
-def evaluate(expression: str, frames) -> np.ndarray:
-    """The expression's value at `frames`, as Blender's simple-expression evaluator computes it."""
-    return np.broadcast_to(eval(expression, {"__builtins__": {}} | SIMPLE_FUNCTIONS,  # noqa: S307 (our own text)
-                                {"frame": np.asarray(frames, float)}), np.shape(frames)).astype(float)
+def evaluate(expression: str, frames, variables: dict[str, str] | None = None) -> np.ndarray:
+    """The expression's value at `frames`, as Blender's simple-expression evaluator computes it;
+    `variables` are the driver variables it reads, each by name as an expression of `frame` (what
+    the driven property it reads plays)."""
+    names = {"frame": np.asarray(frames, float)}
+    names |= {name: evaluate(text, frames) for name, text in (variables or {}).items()}
+    return np.broadcast_to(eval(expression, {"__builtins__": {}} | SIMPLE_FUNCTIONS, names),  # noqa: S307 (our own text)
+                           np.shape(frames)).astype(float)

@@ -7,6 +7,11 @@ expression, whether it repeats (`loops`: a baked loop gets a Cycles modifier, an
 and the frames it spans. The periodic drive's is `periodic.Loop`; the once-drive and the strike
 have their own modules. A key's slider is α / its mode's key unit (`timeline`); with `Turns`, a
 turned rotate mode's key plays sin θ / (rate · unit) and its turn key (1 − cos θ) / 2.
+
+A motion may name `variables`: quantities its expressions share (e.g. a once-drive's frames since
+its start), each a simple expression of `frame`. The writer plays each once, as a driven property,
+and gives every key's driver a variable of that name reading it; a motion without them reads only
+`frame`.
 """
 from __future__ import annotations
 
@@ -29,6 +34,11 @@ class Motion(Protocol):
 
     def expression(self, mode: int, scale: float = 1.0) -> str:
         """scale · α_mode as a Blender simple expression of `frame`."""
+
+
+def shared_variables(motion: Motion) -> dict[str, str]:
+    """The motion's shared driver variables, name → simple expression of `frame` (none for most)."""
+    return dict(getattr(motion, "variables", {}))
 
 
 def span_frames(motion: Motion) -> np.ndarray:

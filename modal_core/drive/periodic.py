@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .expression import checked, number, signed, since
+from .expression import EXPRESSION_DIGITS, checked, number, signed, since
 
 A_MAX = 20.7  # px on the 320 px canvas
 HARMONICS = 3
@@ -56,12 +56,18 @@ class Drive:
     def loop_times(self, frames: int = FRAMES_PER_LOOP) -> np.ndarray:
         return np.arange(frames) / frames
 
-    def simple_expression(self, mode: int, start_frame: float, loop_frames: float, scale: float = 1.0) -> str:
-        """scale · α_mode as a Blender *simple expression* of `frame` (no Python needed to play it).
+    def simple_expression(self, mode: int, start_frame: float, loop_frames: float, scale: float = 1.0,
+                          digits: int = EXPRESSION_DIGITS, time: str | None = None) -> str:
+        """scale · α_mode as a Blender *simple expression* of `frame` (no Python needed to play it),
+        its amplitudes and phase to `digits` significant digits (rates and the start frame always to
+        full precision: their rounding grows with the frames played);
+        `time` is the frames since the start as the expression reads them (a shared driver
+        variable), `since(start_frame)` unless given.
 
         tanh is outside Blender's simple-expression set, so tanh(x) = 2 / (1 + exp(-2x)) − 1; zero
         terms are left out, so three harmonics stay far inside Blender's 255-character limit.
         """
+        time = since(start_frame) if time is None else time
         terms = []
         for k in range(1, self.harmonics + 1):
             a = self.amplitudes[mode, k - 1] / (self.a_max * np.sqrt(self.harmonics))
@@ -69,9 +75,9 @@ class Drive:
                 continue
             w = 2 * np.pi * self.speed * k / loop_frames
             phase = (self.phases[self.phase_group[mode]] + np.pi) % (2 * np.pi) - np.pi
-            terms.append(f"{number(a)}*sin({number(w)}*{since(start_frame)}{signed(phase)})")
+            terms.append(f"{number(a, digits)}*sin({number(w)}*{time}{signed(phase, digits)})")
         x = "+".join(terms).replace("+-", "-") if terms else "0"
-        return checked(f"{number(self.a_max * scale)}*(2/(1+exp(-2*({x})))-1)", f"mode {mode}",
+        return checked(f"{number(self.a_max * scale, digits)}*(2/(1+exp(-2*({x})))-1)", f"mode {mode}",
                        f"use at most {self.harmonics} harmonics with a start frame under 1e9")
 
     def on_timeline(self, start_frame: float, loop_frames: float) -> "Loop":
