@@ -4,7 +4,9 @@ The one writer: whatever the drive (a loop, a once-action, a strike), its held p
 turns, `motion_of` puts it on the timeline and `modal_core.drive.keys.Keys` says what every key
 plays (a mode key's value is α / its key unit, units kept in the stored basis; a turned rotate
 mode adds a turn key). Drivers are simple expressions of `frame`, so playback needs no Python and
-no "Auto Run". Baking samples the same values at every frame the motion spans; a loop's keys get
+no "Auto Run". A motion's shared variables (a once-drive's frames since its start) are each one
+driven custom property on the object (`mkt_<name>`), read by every key's driver as a variable of
+that name. Baking samples the same values at every frame the motion spans; a loop's keys get
 a Cycles modifier (the loop repeats for ever), a once-action's hold its first and last pose.
 """
 import bpy
@@ -13,7 +15,8 @@ from bpy.app.handlers import persistent
 
 from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.drive.hold import Hold, held_core, hold_of
-from ..modal_core.drive.keys import Keys, Motion, span_frames
+from ..modal_core.drive.keys import Keys, Motion, shared_variables, span_frames
+from ..modal_core.drive.once import Once
 from ..modal_core.drive.periodic import Drive, phase_groups
 from ..modal_core.drive.turns import TURN_KEY, Turns, turn_offsets
 from .letter import BEZIER_ATTRIBUTES, key_points, letter_matches_basis, mode_key_offsets
@@ -69,12 +72,32 @@ def key_units(letter) -> np.ndarray:
     return np.asarray(letter["basis"]["key_units"], float)
 
 
+def once_start(letter) -> int:
+    """The frame a Once begins on: its Start, late by its offset (a title's stagger) as a fraction of
+    its length, on a whole frame (so a bake keys its first and last pose exactly)."""
+    return letter.start_frame + round(letter.offset * letter.once.length)
+
+
+def once_of(letter, hold: Hold | None = None) -> Once:
+    """The letter's Once: its action between rest and its pose (slider values × key units), the drive's
+    harmonics as its motion, `hold`'s parts kept still in both (the pose is one time function for
+    every mode: one group)."""
+    pose = np.array([mode.pose for mode in letter.modes]) * key_units(letter)
+    if hold is not None:
+        pose = hold.project(pose, np.zeros(len(pose), int))
+    once = letter.once
+    return Once.of_action(once.action, drive_of(letter, hold), pose, once_start(letter), once.length,
+                          letter.loop_frames, once.easing)
+
+
 def motion_of(obj) -> Motion:
     """The letter's drive (its Drive kind) on its timeline, held parts kept still: what its keys play."""
     letter = obj.modal_letter
     hold = hold_of_letter(obj)
     if letter.drive_kind == 'LOOP':
         return drive_of(letter, hold).on_timeline(drive_start(letter), letter.loop_frames)
+    if letter.drive_kind == 'ONCE':
+        return once_of(letter, hold)
     raise ValueError(f"the {letter.drive_kind.title()} drive is not available in this build; choose Loop")
 
 
@@ -186,19 +209,39 @@ def is_baked(obj) -> bool:
     return fcurves is not None and any(fcurves.find(path) for path in paths)
 
 
+SHARED_PREFIX = "mkt_"  # the object's custom property that plays a motion's shared variable: mkt_<name>
+
+
+def _shared_path(name: str) -> str:
+    return f'["{SHARED_PREFIX}{name}"]'
+
+
+def _scripted(driver, expression: str) -> None:
+    driver.type = 'SCRIPTED'
+    driver.expression = expression
+
+
 def write_drivers(obj) -> None:
-    """One driver per key the drive plays: its slider value as a simple expression of `frame`. A turn
-    key that no longer turns is left at rest, undriven."""
-    keys = keys_of(obj)
-    expressions = keys.expressions(motion_of(obj))
+    """One driver per key the drive plays: its slider value as a simple expression of `frame` and the
+    motion's shared variables. A turn key that no longer turns is left at rest, undriven."""
+    keys, motion = keys_of(obj), motion_of(obj)
+    expressions = keys.expressions(motion)
+    variables = shared_variables(motion)
     _ensure_turn_keys(obj, keys)
     remove_drivers(obj)
     for kb in _key_blocks(obj)[1]:
         kb.value = 0.0
+    for name, expression in variables.items():
+        obj[SHARED_PREFIX + name] = 0.0
+        _scripted(obj.driver_add(_shared_path(name)).driver, expression)
     for kb, expression in zip(_played_blocks(obj, keys), expressions):
         driver = kb.driver_add("value").driver
-        driver.type = 'SCRIPTED'
-        driver.expression = expression
+        for name in variables:
+            variable = driver.variables.new()
+            variable.name, variable.type = name, 'SINGLE_PROP'
+            target = variable.targets[0]
+            target.id_type, target.id, target.data_path = 'OBJECT', obj, _shared_path(name)
+        _scripted(driver, expression)
 
 
 def refresh_drivers(obj) -> None:
@@ -247,8 +290,12 @@ def unregister():
 
 
 def remove_drivers(obj) -> None:
+    """The keys' drivers, and the shared variables' driven properties they read."""
     for kb in _key_blocks(obj)[1]:
         kb.driver_remove("value")
+    for name in [name for name in obj.keys() if name.startswith(SHARED_PREFIX)]:
+        obj.driver_remove(f'["{name}"]')
+        del obj[name]
 
 
 def bake(obj) -> None:

@@ -4,6 +4,7 @@ import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty
 
 from ..modal_core.blender_side.stored import StoredBasis
+from ..modal_core.drive.keys import span_frames
 from ..modal_core.drive.periodic import phase_groups
 from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS, preset_drive
 from ..modal_core.metrics.smoothness import StrokeCheck
@@ -106,17 +107,42 @@ class MKT_OT_remove_drive(ModalCurveOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
+class MKT_OT_pose_from_sliders(ModalCurveOperator, bpy.types.Operator):
+    """Keep the shape-key sliders as they stand (or, while the drive plays, as it plays them now) as the
+    Once drive's pose, and play the Once: raise a part, click, and it rises and stays raised"""
+    bl_idname = "mkt.pose_from_sliders"
+    bl_label = "Pose from Sliders"
+
+    def apply(self, context, obj):
+        letter = obj.modal_letter
+        if animation.is_driven(obj) or animation.is_baked(obj):
+            alpha = animation.motion_of(obj).alpha([context.scene.frame_current])[0]
+            values = alpha / animation.key_units(letter)
+        else:
+            blocks = obj.data.shape_keys.key_blocks
+            values = [blocks[mode.key].value for mode in letter.modes]
+        animation.stop(obj)  # first: every pose written would rewrite the drivers
+        for mode, value in zip(letter.modes, values):
+            mode.pose = float(value)
+        letter.drive_kind = 'ONCE'
+        animation.write_drivers(obj)
+        moved = sum(abs(v) > 1e-6 for v in values)
+        self.report({'INFO'}, f"Pose of {moved} mode{'s' if moved != 1 else ''}: "
+                              f"{letter.once.action.title()} over {letter.once.length} frames")
+        return {'FINISHED'}
+
+
 class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
-    """Bake the drive to keyframes over one loop, repeated by a Cycles modifier"""
+    """Bake the drive to keyframes over every frame it spans: a loop's repeated by a Cycles modifier, a
+    Once's holding its first and last pose"""
     bl_idname = "mkt.bake_drive"
     bl_label = "Bake"
 
     def apply(self, context, obj):
         animation.bake(obj)
         context.scene.frame_set(context.scene.frame_current)  # show the baked values now
-        letter = obj.modal_letter
-        self.report({'INFO'}, f"Baked {len(letter.modes)} shape keys over frames {letter.start_frame}-"
-                              f"{letter.start_frame + letter.loop_frames}")
+        frames = span_frames(animation.motion_of(obj))
+        self.report({'INFO'}, f"Baked {len(obj.modal_letter.modes)} shape keys over frames {frames[0]}-{frames[-1]}")
         return {'FINISHED'}
 
 
@@ -134,6 +160,7 @@ class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
 
 classes = (
     MKT_OT_apply_preset,
+    MKT_OT_pose_from_sliders,
     MKT_OT_apply_drive,
     MKT_OT_remove_drive,
     MKT_OT_bake_drive,

@@ -10,6 +10,7 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
                        IntProperty, PointerProperty, StringProperty)
 
+from ..modal_core.drive.once import ACTIONS, EASINGS
 from ..modal_core.drive.periodic import A_MAX, HARMONICS
 from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS
 from ..modal_core.drive.timeline import A_MAX_LIMIT
@@ -50,6 +51,10 @@ DRIVE_KINDS = (
 )
 
 
+def _items(table):
+    return [(key, key.replace("_", " ").title(), text) for key, text in table.items()]
+
+
 def direction_items():
     return [(key, key.replace("_", " ").title(), text) for key, text in STAGGER_DIRECTIONS.items()]
 
@@ -64,6 +69,19 @@ class MKT_ModeProperties(bpy.types.PropertyGroup):
         name="Amplitudes", size=HARMONICS, subtype='NONE', soft_min=-60.0, soft_max=60.0, step=10,
         description="Amplitude of each harmonic (1, 2, 3 cycles per loop), in px on the 320 px canvas",
         update=_drive_changed)
+    pose: FloatProperty(name="Pose", soft_min=-2.0, soft_max=2.0, update=_drive_changed,
+                        description="This mode's slider in the Once drive's pose (where an exit or act ends, "
+                                    "where an entrance starts)")
+
+
+class MKT_OnceProperties(bpy.types.PropertyGroup):
+    """A Once drive's action: on a letter, and on a title for all its glyphs."""
+    action: EnumProperty(name="Action", items=_items(ACTIONS), default='EXIT', update=_drive_changed,
+                         description="Which way the action goes between rest and the pose")
+    length: IntProperty(name="Length", default=48, min=2, soft_max=480, update=_drive_changed,
+                        description="Frames from the first pose to the last, which then holds")
+    easing: EnumProperty(name="Easing", items=_items(EASINGS), default='SMOOTH', update=_drive_changed,
+                         description="How the pose is approached")
 
 
 class MKT_PartProperties(bpy.types.PropertyGroup):
@@ -99,8 +117,10 @@ class MKT_LetterProperties(bpy.types.PropertyGroup):
                                description="Phase of the whole-letter mode")
     drive_kind: EnumProperty(name="Drive", items=DRIVE_KINDS, update=_drive_changed,
                              description="How the modes play: a loop, an action once, or a strike that rings down")
+    once: PointerProperty(type=MKT_OnceProperties)
     loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480, update=_drive_changed,
-                             description="Length of one seamless loop, in frames")
+                             description="Length of one seamless loop, in frames (a Once plays its motion at "
+                                         "this loop's pace)")
     start_frame: IntProperty(name="Start", default=1, update=_drive_changed,
                              description="Frame at which the loop starts")
     speed: IntProperty(name="Speed", default=1, min=1, soft_max=8, update=_drive_changed,
@@ -142,10 +162,13 @@ class MKT_TitleProperties(bpy.types.PropertyGroup):
                             description="How far the preset moves: 1 as designed, 0 still, 2 twice as far")
     stagger: FloatProperty(name="Stagger", default=0.5, min=0.0, soft_max=1.0, max=4.0,
                            description="How far the motion travels through the title: 0 all glyphs in step, "
-                                       "1 the wave covers one loop")
+                                       "1 the wave covers one loop (a Once: one length)")
     direction: EnumProperty(name="Direction", items=direction_items(),
                             description="Which way the motion travels through the title")
     stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
+    drive_kind: EnumProperty(name="Drive", items=DRIVE_KINDS,
+                             description="Every glyph's drive, staggered through the title")
+    once: PointerProperty(type=MKT_OnceProperties)
     loop_frames: IntProperty(name="Loop", default=48, min=2, soft_max=480,
                              description="Length of one seamless loop, in frames (every glyph's)")
     start_frame: IntProperty(name="Start", default=1, description="Frame at which the title's loop starts")
@@ -161,6 +184,7 @@ class MKT_TitleProperties(bpy.types.PropertyGroup):
 
 classes = (
     MKT_ModeProperties,
+    MKT_OnceProperties,
     MKT_PartProperties,
     MKT_PromptProperties,
     MKT_LetterProperties,

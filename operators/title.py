@@ -52,11 +52,19 @@ def make_title(context, text, glyphs, curves, overrides, name: str):
     return title, made
 
 
+def _enum_value(owner, name: str) -> int:
+    return owner.bl_rna.properties[name].enum_items[getattr(owner, name)].value
+
+
 def drive_fingerprint(letter) -> list[float]:
-    """Every number the glyph's drive plays, flat: what the title wrote, or an override."""
+    """Every number the glyph's drive plays, flat (a choice by its enum value): what the title wrote,
+    or an override."""
     amplitudes = [a for mode in letter.modes for a in mode.amplitudes]
+    once = letter.once
     return [*amplitudes, *(part.phase for part in letter.parts), letter.whole_phase, letter.loop_frames,
-            letter.start_frame, letter.speed, letter.a_max, letter.offset]
+            letter.start_frame, letter.speed, letter.a_max, letter.offset, _enum_value(letter, "drive_kind"),
+            *(mode.pose for mode in letter.modes), _enum_value(once, "action"), once.length,
+            _enum_value(once, "easing")]
 
 
 def is_overridden(obj) -> bool:

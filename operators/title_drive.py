@@ -1,7 +1,8 @@
 """The title's drive: a preset staggered through its glyphs; remove, bake, unbake, Set Up Render.
 
 Every glyph is checked before any is written, so a refused operator leaves the whole title as it
-was; the stagger is each glyph's Offset (`modal_core.title.stagger`).
+was; the stagger is each glyph's Offset (`modal_core.title.stagger`), a fraction of the loop, or
+for a Once of its length (each glyph's action starts that much later, from its own pose).
 """
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty
@@ -40,7 +41,7 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
     bl_idname = "mkt.apply_title_preset"
     bl_label = "Apply to Title"
     stagger: FloatProperty(name="Stagger", default=0.5, min=0.0, max=4.0,
-                           description="0 all glyphs in step, 1 the wave covers one loop")
+                           description="0 all glyphs in step, 1 the wave covers one loop (a Once: one length)")
     direction: EnumProperty(name="Direction", items=direction_items())
     stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
 
@@ -61,7 +62,10 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
             letter = obj.modal_letter
             letter.loop_frames, letter.start_frame, letter.speed = (settings.loop_frames, settings.start_frame,
                                                                     settings.speed)
-            letter.offset = float(offset)
+            letter.drive_kind = settings.drive_kind
+            letter.once.action, letter.once.length, letter.once.easing = (settings.once.action, settings.once.length,
+                                                                          settings.once.easing)
+            letter.offset = float(offset)  # of the loop, or of a Once's length
             animation.write_drivers(obj)
             letter[TITLE_DRIVE] = drive_fingerprint(letter)
         for field in self.FIELDS:

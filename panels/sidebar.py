@@ -109,6 +109,9 @@ class MKT_PT_title(_TitlePanel, bpy.types.Panel):
         row.prop(settings, "direction", text="")
         if settings.direction == 'RANDOM':
             layout.prop(settings, "stagger_seed")
+        layout.row().prop(settings, "drive_kind", expand=True)
+        if settings.drive_kind == 'ONCE':
+            draw_once(layout, settings.once)
         col = layout.column(align=True)
         col.prop(settings, "loop_frames")
         col.prop(settings, "start_frame")
@@ -184,6 +187,9 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
         layout.prop(letter, "strength", slider=True)
 
         layout.row().prop(letter, "drive_kind", expand=True)
+        if letter.drive_kind == 'ONCE':
+            draw_once(layout, letter.once)
+            layout.operator("mkt.pose_from_sliders", icon='ARMATURE_DATA')
         col = layout.column(align=True)
         col.prop(letter, "loop_frames")
         col.prop(letter, "start_frame")
@@ -219,6 +225,14 @@ class MKT_PT_drive_amplitudes(_IntactSubpanel, bpy.types.Panel):
             col = box.column(align=True)
             for mode in modes:
                 col.prop(mode, "amplitudes", text=mode.kind.replace("_", " "))
+
+
+def draw_once(layout, once) -> None:
+    """A Once drive's action, length and easing (a letter's or a title's)."""
+    layout.row().prop(once, "action", expand=True)
+    row = layout.row(align=True)
+    row.prop(once, "length")
+    row.prop(once, "easing", text="")
 
 
 def wrapped_label(layout, text: str, icon: str = 'NONE', width: int = 42) -> None:

@@ -20,8 +20,9 @@ since the first frame, played once per letter (`keys.shared_variables`), so a fr
 a million is written once, not in the ramp, the envelope and every harmonic. Even so, three
 harmonics beside a ramp and an envelope pass Blender's 255 characters at the drives'
 EXPRESSION_DIGITS (267 at worst), so a once-drive writes its amplitudes, phases and poses to
-ONCE_DIGITS significant digits (236 at worst): each off by 5e-7 of itself moves α by < 2e-5 px at
-a_max. Rates and frames keep every digit: their rounding grows with the frames played.
+ONCE_DIGITS significant digits (227 at worst, 247 inside a real turn's sine): each off by 5e-6 of
+itself moves α by < 2e-4 px at a_max. Rates and frames keep every digit: their rounding grows
+with the frames played.
 """
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ import numpy as np
 from .expression import checked, number, signed
 from .periodic import Drive
 
-ONCE_DIGITS = 7
+ONCE_DIGITS = 6
 FRAME_DIGITS = 15  # the first frame, in the one place it is written: a stagger of 1/3 frame at frame 1e6
 TIME = "t"  # the driver variable of the frames since the first frame
 
