@@ -452,8 +452,23 @@ def title_glyph_edited(bpy, tasks, tmp_path):
     return glyph
 
 
+def once_posed(bpy, tasks, tmp_path):
+    """A slider dragged, then Pose from Sliders: the Once plays."""
+    obj = modal_letter(bpy)
+    obj.data.shape_keys.key_blocks[obj.modal_letter.modes[0].key].value = 0.8
+    assert bpy.ops.mkt.pose_from_sliders() == {'FINISHED'}
+    return obj
+
+
+def title_once(bpy, tasks, tmp_path):
+    """A title whose drive is a Once."""
+    title = title_made(bpy, tasks, tmp_path)
+    title.modal_title.drive_kind = 'ONCE'
+    return title
+
+
 STATES = (no_object, text, modal, driven_by_gait, baked, job_running, job_failed, result_recorded, key_deleted,
-          shape_keys_cleared, setup_running, title_made, title_glyph_edited)
+          shape_keys_cleared, setup_running, title_made, title_glyph_edited, once_posed, title_once)
 SIDEBAR = ("MKT_PT_letter", "MKT_PT_modes", "MKT_PT_drive", "MKT_PT_drive_amplitudes", "MKT_PT_prompt",
            "MKT_PT_render")
 ALWAYS = ("MKT_PT_letter.draw", "MKT_Preferences.draw", "STATUSBAR_HT_header+status.draw",
@@ -505,8 +520,10 @@ def _expect_modal(obj, drawn, tasks, still="Still: sliders are free"):
     assert amplitudes.properties.count("phase") == len(letter.parts)
     drive = drawn["MKT_PT_drive.draw"]
     assert drive.texts == [still]
-    assert [op for op, _ in drive.operators] == ["mkt.apply_preset", "mkt.apply_drive", "mkt.remove_drive",
+    once = ["mkt.pose_from_sliders"] if letter.drive_kind == 'ONCE' else []
+    assert [op for op, _ in drive.operators] == ["mkt.apply_preset", *once, "mkt.apply_drive", "mkt.remove_drive",
                                                  "mkt.bake_drive", "mkt.unbake_drive"]
+    assert ("action" in drive.properties) == ("length" in drive.properties) == bool(once)
     render = drawn["MKT_PT_render.draw"]
     # no camera in these states: the video export waits for Set Up Render
     assert render.operators == [("mkt.setup_render", True), ("mkt.export_lottie", True), ("mkt.export_svg", True),
@@ -580,13 +597,22 @@ TITLE_OPERATORS = ["mkt.apply_title_preset", "mkt.remove_title_drive", "mkt.bake
                    "mkt.setup_title_render"]
 
 
+def _expect_once(obj, drawn, tasks):
+    enabled = _expect_modal(obj, drawn, tasks, still="Playing: sine drivers")
+    assert enabled["mkt.pose_from_sliders"]
+    drive = drawn["MKT_PT_drive.draw"]
+    assert drive.properties[drive.properties.index("drive_kind"):][:4] == ["drive_kind", "action", "length", "easing"]
+
+
 def _expect_title(obj, drawn, tasks):
     assert sorted(drawn) == sorted(ALWAYS + TITLE)
     assert drawn["MKT_PT_letter.draw"].texts == [] and drawn["MKT_PT_letter.draw"].operators == [
         ("mkt.compute_modes", True)]  # again, from the title
     title = drawn["MKT_PT_title.draw"]
     assert title.texts == ["'Text Modes': 3 glyphs", "from 'Text'"]
-    assert title.properties == ["preset", "strength", "stagger", "direction", "loop_frames", "start_frame", "speed"]
+    once = ["action", "length", "easing"] if obj.modal_title.drive_kind == 'ONCE' else []
+    assert title.properties == ["preset", "strength", "stagger", "direction", "drive_kind", *once, "loop_frames",
+                                "start_frame", "speed"]
     assert title.operators == [(op, True) for op in TITLE_OPERATORS]
     assert any(op == "mkt.animate_title_from_prompt" for op, _ in drawn["MKT_PT_title_prompt.draw"].operators)
 
@@ -604,7 +630,8 @@ def _expect_glyph(obj, drawn, tasks):
 EXPECTED = {"no_object": _expect_no_letter, "title_made": _expect_title, "title_glyph_edited": _expect_glyph, "text": _expect_no_letter, "setup_running": _expect_no_letter,
             "modal": _expect_still, "driven_by_gait": _expect_driven, "baked": _expect_baked,
             "job_running": _expect_running, "job_failed": _expect_failed, "result_recorded": _expect_result,
-            "key_deleted": _expect_damaged, "shape_keys_cleared": _expect_damaged}
+            "key_deleted": _expect_damaged, "shape_keys_cleared": _expect_damaged,
+            "once_posed": _expect_once, "title_once": _expect_title}
 
 
 # -- the checker itself can fail ------------------------------------------------------------------
