@@ -2,7 +2,8 @@
 letters), and render one loop as video: MP4 (H.264) or PNG frames with alpha for compositing.
 
 Blender plays the frames, `modal_core.export` writes them. Every selected modal letter's curve is
-read as Blender evaluates it (drivers or baked keys applied) at each frame of one loop, in the
+read as Blender evaluates it (drivers or baked keys applied) at each frame of one loop (a Once:
+of its action, first frame to last, played once and held), in the
 active letter's plane, so letters side by side stay side by side. A letter without a drive is
 exported as it stands, and the report says so.
 """
@@ -14,6 +15,7 @@ import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
+from ..modal_core.drive.keys import span_frames
 from ..modal_core.export import ExportError, GlyphFrames, frame_loop, write_lottie, write_svg
 from ..modal_core.export.frames import DEFAULT_SIZE, DEFAULT_TOLERANCE, srgb_from_linear, writable_target
 from ..modal_core.geometry.outline import Outline
@@ -62,25 +64,44 @@ def _outline_now(obj, depsgraph, to_plane) -> Outline:
     return Outline.from_bezier_points(splines, fill_rule=BLENDER_FILL_RULE)
 
 
+def played_frames(letters) -> tuple[range, bool] | None:
+    """The scene frames the moving `letters` play together and whether they loop: one loop (every
+    letter's the same), or every Once from the earliest first frame to the latest last (a title's
+    stagger included); None when nothing moves."""
+    motions = [animation.motion_of(obj) for obj in letters]
+    if not motions:
+        return None
+    if len({motion.loops for motion in motions}) > 1:
+        raise ExportError("some selected letters loop and some play once: give them the same Drive kind, or export "
+                          "them one by one")
+    if not motions[0].loops:
+        spans = [span_frames(motion) for motion in motions]
+        return range(min(s[0] for s in spans), max(s[-1] for s in spans) + 1), False
+    loops = {(obj.modal_letter.start_frame, obj.modal_letter.loop_frames) for obj in letters}
+    if len(loops) > 1:
+        raise ExportError("the selected letters loop differently (Start and Loop): give them the same Start and "
+                          "Loop in the Drive panel, or export them one by one")
+    start, length = loops.pop()
+    return range(start, start + length), True
+
+
 def letters_loop(context, letters, size: int = DEFAULT_SIZE):
-    """The letters over one loop as `modal_core.export.Loop` (the scene's frame rate); the
-    letters' notes (stills) ride along on `loop.notes`."""
+    """The letters over one loop (or a Once's action, first frame to last) as
+    `modal_core.export.Loop` (the scene's frame rate); the letters' notes (stills) ride along on
+    `loop.notes`."""
     if not letters:
         raise ExportError(NOTHING_SELECTED)
     scene = context.scene
     moving = [obj for obj in letters if animation.is_driven(obj) or animation.is_baked(obj)]
     notes = [f"'{obj.name}' has no drive: exported as a still (press a preset's ▶ or Apply Drive to move it)"
              for obj in letters if obj not in moving]
-    loops = {(obj.modal_letter.start_frame, obj.modal_letter.loop_frames) for obj in moving}
-    if len(loops) > 1:
-        raise ExportError("the selected letters loop differently (Start and Loop): give them the same Start and "
-                          "Loop in the Drive panel, or export them one by one")
-    start, length = loops.pop() if loops else (scene.frame_current, 1)
+    frames, loops = played_frames(moving) or (range(scene.frame_current, scene.frame_current + 1), True)
+    start = frames[0]
     to_plane = letters[0].matrix_world.inverted()
     per_frame = {obj.name: [] for obj in letters}
     current = scene.frame_current
     try:
-        for frame in range(start, start + length):
+        for frame in frames:
             scene.frame_set(frame)
             depsgraph = context.evaluated_depsgraph_get()
             for obj in letters:
@@ -91,7 +112,7 @@ def letters_loop(context, letters, size: int = DEFAULT_SIZE):
     glyphs = [GlyphFrames(obj.name, [np.stack(c) for c in zip(*per_frame[obj.name])], fill_colour(obj),
                           BLENDER_FILL_RULE) for obj in letters]
     fps = scene.render.fps / scene.render.fps_base
-    return frame_loop(glyphs, fps, size=size, y_up=True, notes=notes), start
+    return frame_loop(glyphs, fps, size=size, y_up=True, notes=notes, loops=loops), start
 
 
 class _ExportLetters(ExportHelper):
@@ -153,7 +174,9 @@ class MKT_OT_export_svg(_ExportLetters, bpy.types.Operator):
         if self.frames == 'ANIMATED':
             return write_svg(loop, path, None, self.tolerance)
         if self.frames == 'CURRENT':
-            return write_svg(loop, path, (context.scene.frame_current - start) % loop.n_frames, self.tolerance)
+            frame = context.scene.frame_current - start
+            frame = frame % loop.n_frames if loop.loops else min(max(frame, 0), loop.n_frames - 1)  # a Once holds
+            return write_svg(loop, path, frame, self.tolerance)
         for f in range(loop.n_frames):
             write_svg(loop, path.with_name(f"{path.stem}_{start + f:04d}.svg"), f, self.tolerance)
         return path.with_name(f"{path.stem}_####.svg")
@@ -212,11 +235,12 @@ class MKT_OT_export_video(bpy.types.Operator, ExportHelper):
             return {'CANCELLED'}
         if not (animation.is_driven(letter) or animation.is_baked(letter)):
             self.report({'WARNING'}, f"'{letter.name}' has no drive: the video shows it still")
-        settings = letter.modal_letter
+        frames = played_frames([letter]) if animation.is_driven(letter) or animation.is_baked(letter) else None
+        frames = frames[0] if frames else range(scene.frame_current, scene.frame_current + 1)
         saved = [(scene, "frame_start", scene.frame_start), (scene, "frame_end", scene.frame_end),
                  (render, "filepath", render.filepath), (render, "use_file_extension", render.use_file_extension),
                  *_video_settings(render, self.kind == 'PNG')]
-        scene.frame_start, scene.frame_end = settings.start_frame, settings.start_frame + settings.loop_frames - 1
+        scene.frame_start, scene.frame_end = frames[0], frames[-1]
         # Blender writes the movie under its own name; it is renamed onto the target once whole
         partial = target.with_name(f".{target.stem}.partial.mp4")
         render.filepath = str(partial) if self.kind == 'MP4' else str(target.with_suffix("")) + "_"

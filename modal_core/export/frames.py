@@ -1,10 +1,13 @@
-"""What every exporter writes: each glyph's outline at every frame of one loop, framed in pixels.
+"""What every exporter writes: each glyph's outline at every frame of one loop (or of one action,
+played once: a Once), framed in pixels.
 
 A glyph is its contours over the loop, each `(T, n_segments, 4, 2)` cubic control points with
 the same segments in every frame (so players can interpolate between keys), a fill colour and a
 fill rule. A title is just several glyphs. `frame_loop` maps the glyphs from their own units
 (Blender's y-up object space, or the backend's y-down canvas) into one picture in pixels, y down,
-whose frame holds the motion's whole extent; `Loop` is that picture with its frame rate.
+whose frame holds the motion's whole extent; `Loop` is that picture with its frame rate. A loop's
+frames are one loop, its last leading into its first; an action's (`loops` false) run from its
+first pose to its last, both included, and the last holds.
 """
 from __future__ import annotations
 
@@ -79,15 +82,21 @@ class Loop:
     width: int
     height: int
     notes: list[str] = field(default_factory=list)  # what the caller should tell the user (stills, …)
+    loops: bool = True  # a loop repeats; an action plays once and holds its last frame
 
     @property
     def n_frames(self) -> int:
         return self.glyphs[0].n_frames
 
     @property
+    def length(self) -> int:
+        """Frames the motion lasts: a loop's every frame, or an action's first to its last."""
+        return self.n_frames if self.loops else max(self.n_frames - 1, 1)
+
+    @property
     def duration(self) -> float:
-        """Seconds of one loop."""
-        return self.n_frames / self.fps
+        """Seconds of one loop, or of the action."""
+        return self.length / self.fps
 
 
 def drawn_extent(glyphs: list[GlyphFrames]) -> tuple[np.ndarray, np.ndarray]:
@@ -99,8 +108,9 @@ def drawn_extent(glyphs: list[GlyphFrames]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def frame_loop(glyphs: list[GlyphFrames], fps: float, *, size: int = DEFAULT_SIZE, margin: float = MARGIN,
-               y_up: bool = False, notes=()) -> Loop:
-    """The glyphs scaled into a picture `size` px on its longer side that frames their whole motion.
+               y_up: bool = False, notes=(), loops: bool = True) -> Loop:
+    """The glyphs scaled into a picture `size` px on its longer side that frames their whole motion
+    (a loop, or with `loops` false an action's frames from first to last).
 
     A still glyph (one frame) among moving ones is held for the whole loop."""
     if not glyphs:
@@ -127,7 +137,7 @@ def frame_loop(glyphs: list[GlyphFrames], fps: float, *, size: int = DEFAULT_SIZ
     centre = (low + high) / 2
     flip = np.array([1.0, -1.0 if y_up else 1.0])
     offset = np.array([width / 2, height / 2]) - scale * centre * flip
-    return Loop([g.mapped(scale, offset, y_up) for g in glyphs], float(fps), width, height, list(notes))
+    return Loop([g.mapped(scale, offset, y_up) for g in glyphs], float(fps), width, height, list(notes), loops)
 
 
 def srgb_from_linear(linear: float) -> float:
@@ -173,12 +183,14 @@ def write_text_atomic(path, text: str, suffix: str) -> Path:
     return target
 
 
-def key_frames(contours: list[np.ndarray], tolerance: float) -> np.ndarray:
-    """Which frames of a loop (0…T, T being the closing repeat of frame 0) to keep as keys so that
-    linear interpolation between kept keys stays within `tolerance` px of every control point of
-    every dropped frame. tolerance 0 keeps every frame; a still glyph keeps only 0 and T."""
+def key_frames(contours: list[np.ndarray], tolerance: float, loops: bool = True) -> np.ndarray:
+    """Which frames of a loop (0…T, T being the closing repeat of frame 0), or of an action (0…T−1,
+    its own frames), to keep as keys so that linear interpolation between kept keys stays within
+    `tolerance` px of every control point of every dropped frame. tolerance 0 keeps every frame; a
+    still glyph keeps only the first and the last."""
     points = np.concatenate([c.reshape(len(c), -1) for c in contours], axis=1)
-    points = np.vstack([points, points[:1]])  # the loop closes on its first frame
+    if loops:
+        points = np.vstack([points, points[:1]])  # the loop closes on its first frame
     last = len(points) - 1
     keys, start = [0], 0
     while start < last:
@@ -210,7 +222,7 @@ def simplified(loop: Loop, tolerance: float) -> Loop:
         return loop
     glyphs = [GlyphFrames(g.name, [_merged_contour(c, tolerance) for c in g.contours], g.fill, g.fill_rule)
               for g in loop.glyphs]
-    return Loop(glyphs, loop.fps, loop.width, loop.height, list(loop.notes))
+    return Loop(glyphs, loop.fps, loop.width, loop.height, list(loop.notes), loop.loops)
 
 
 def _merged_contour(contour: np.ndarray, tolerance: float) -> np.ndarray:

@@ -3,7 +3,8 @@
 Each glyph's layer holds one group: a path (`sh`) per contour, then one fill whose rule (`r`: 1
 nonzero, 2 even-odd) the players apply to all the group's paths together, so counters stay holes.
 Keys sit on whole frames, linearly eased, and the loop's last key (at `op`) repeats its first, so
-the player's wrap from the last frame to the first is seamless. Fewer keys are kept where linear
+the player's wrap from the last frame to the first is seamless; an action's last key (at `op`, its
+length) is its last pose, where a player set not to loop stops. Fewer keys are kept where linear
 interpolation between them stays within `tolerance` px of every dropped frame's control points,
 and runs of the modal letter's many short segments become single cubics within it (`simplified`).
 """
@@ -45,14 +46,14 @@ def _path_shape(contour: np.ndarray) -> dict:
 
 def _animated_path(contour: np.ndarray, keys: np.ndarray) -> dict:
     frames = len(contour)
-    if len(keys) == 2 and keys[-1] == frames and np.array_equal(contour, contour[:1].repeat(frames, 0)):
+    if len(keys) == 2 and np.array_equal(contour, contour[:1].repeat(frames, 0)):
         return _static(_path_shape(contour[0]))
     return {"a": 1, "k": [{"t": int(k), "s": [_path_shape(contour[k % frames])],
-                           **({"o": LINEAR_OUT, "i": LINEAR_IN} if k < frames else {})} for k in keys]}
+                           **({"o": LINEAR_OUT, "i": LINEAR_IN} if k < keys[-1] else {})} for k in keys]}
 
 
-def glyph_layer(glyph: GlyphFrames, index: int, frames: int, tolerance: float) -> dict:
-    keys = key_frames(glyph.contours, tolerance)
+def glyph_layer(glyph: GlyphFrames, index: int, frames: int, tolerance: float, loops: bool = True) -> dict:
+    keys = key_frames(glyph.contours, tolerance, loops)
     items = [{"ty": "sh", "nm": f"contour {k}", "ks": _animated_path(c, keys)} for k, c in enumerate(glyph.contours)]
     items.append({"ty": "fl", "nm": "fill", "c": _static([*map(float, glyph.fill), 1.0]), "o": _static(100),
                   "r": FILL_RULE_CODES[glyph.fill_rule]})
@@ -66,9 +67,9 @@ def lottie_document(loop: Loop, name: str = "Modal typography", tolerance: float
     """The Lottie document of `loop` (layers listed top first: the first glyph is drawn on top),
     its segments merged and keys dropped within `tolerance` px (0: exactly every segment and frame)."""
     loop = simplified(loop, tolerance)
-    return {"v": LOTTIE_VERSION, "fr": loop.fps, "ip": 0, "op": loop.n_frames, "w": loop.width, "h": loop.height,
+    return {"v": LOTTIE_VERSION, "fr": loop.fps, "ip": 0, "op": loop.length, "w": loop.width, "h": loop.height,
             "nm": name, "ddd": 0, "assets": [],
-            "layers": [glyph_layer(g, i, loop.n_frames, tolerance) for i, g in enumerate(loop.glyphs)]}
+            "layers": [glyph_layer(g, i, loop.length, tolerance, loop.loops) for i, g in enumerate(loop.glyphs)]}
 
 
 def lottie_text(loop: Loop, name: str = "Modal typography", tolerance: float = DEFAULT_TOLERANCE) -> str:

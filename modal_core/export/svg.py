@@ -3,6 +3,7 @@
 Every key of a glyph's `d` has the same commands (an M, one C per segment, a Z per contour), so
 browsers interpolate between keys point by point; `calcMode="linear"` with `keyTimes` on whole
 frames, the last key repeating the first, and `repeatCount="indefinite"` make the loop seamless.
+An action (a Once) plays once, `repeatCount="1"`, and `fill="freeze"` holds its last pose.
 The viewBox is the picture `frame_loop` framed: the motion's whole extent.
 """
 from __future__ import annotations
@@ -31,18 +32,19 @@ def hex_colour(rgb) -> str:
     return "#" + "".join(f"{round(255 * float(c)):02x}" for c in rgb)
 
 
-def _path_element(glyph: GlyphFrames, frame: int | None, duration: float, tolerance: float) -> str:
+def _path_element(glyph: GlyphFrames, frame: int | None, loop: Loop, tolerance: float) -> str:
     attributes = (f'id={quoteattr(glyph.name)} fill="{hex_colour(glyph.fill)}" '
                   f'fill-rule="{glyph.fill_rule}"')
     first = path_data([c[frame or 0] for c in glyph.contours])
     if frame is not None or glyph.is_still:
         return f'<path {attributes} d="{first}"/>'
     frames = glyph.n_frames
-    keys = key_frames(glyph.contours, tolerance)
+    keys = key_frames(glyph.contours, tolerance, loop.loops)
     values = ";".join(path_data([c[k % frames] for c in glyph.contours]) for k in keys)
-    times = ";".join(number(k / frames, 6) for k in keys)
-    return (f'<path {attributes} d="{first}"><animate attributeName="d" dur="{number(duration, 6)}s" '
-            f'repeatCount="indefinite" calcMode="linear" keyTimes="{times}" values="{values}"/></path>')
+    times = ";".join(number(k / loop.length, 6) for k in keys)
+    repeat = 'repeatCount="indefinite"' if loop.loops else 'repeatCount="1" fill="freeze"'
+    return (f'<path {attributes} d="{first}"><animate attributeName="d" dur="{number(loop.duration, 6)}s" '
+            f'{repeat} calcMode="linear" keyTimes="{times}" values="{values}"/></path>')
 
 
 def svg_text(loop: Loop, frame: int | None = None, tolerance: float = DEFAULT_TOLERANCE) -> str:
@@ -52,7 +54,7 @@ def svg_text(loop: Loop, frame: int | None = None, tolerance: float = DEFAULT_TO
     loop = simplified(loop, tolerance)
     if frame is not None and not 0 <= frame < loop.n_frames:
         raise ValueError(f"frame {frame} is outside the loop's {loop.n_frames} frames")
-    paths = "\n".join(_path_element(g, frame, loop.duration, tolerance) for g in reversed(loop.glyphs))
+    paths = "\n".join(_path_element(g, frame, loop, tolerance) for g in reversed(loop.glyphs))
     return (f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {loop.width} {loop.height}" '
             f'width="{loop.width}" height="{loop.height}">\n{paths}\n</svg>\n')
 

@@ -1,4 +1,6 @@
 """The Once drive in Blender: Pose from Sliders, its drivers and bake, presets and titles under it."""
+import json
+
 import numpy as np
 import pytest
 
@@ -186,3 +188,28 @@ def test_a_title_staggers_its_once_through_its_glyphs(bpy, extension):
     # the last glyph still holds its pose while the first has landed
     later = shape_at(bpy, glyphs[2], 1 + LENGTH // 2)
     assert np.abs(later - posed(glyphs[2], [m.pose for m in glyphs[2].modal_letter.modes])).max() * px(glyphs[2]) < 1e-3
+
+
+def test_a_once_exports_non_looping_and_rlottie_plays_it_to_its_last_pose(bpy, extension, tmp_path):
+    """Lottie `op` is the action's length, its last key the end pose; the SVG plays once and
+    freezes there."""
+    from tests.players.players import ink_of, iou, reference_ink, rlottie_frames
+    obj = modal_letter(bpy)
+    assert bpy.ops.mkt.apply_preset(preset='wave') == {'FINISHED'}
+    raise_arm(obj)
+    assert bpy.ops.mkt.pose_from_sliders() == {'FINISHED'}
+    obj.select_set(True)
+    lottie, svg = tmp_path / "once.json", tmp_path / "once.svg"
+    assert bpy.ops.mkt.export_lottie(filepath=str(lottie), size=300) == {'FINISHED'}
+    assert bpy.ops.mkt.export_svg(filepath=str(svg), size=300) == {'FINISHED'}
+    doc = json.loads(lottie.read_text())
+    assert (doc["ip"], doc["op"]) == (0, LENGTH) and doc["layers"][0]["op"] == LENGTH
+    keys = doc["layers"][0]["shapes"][0]["it"][0]["ks"]["k"]
+    assert keys[-1]["t"] == LENGTH and "o" not in keys[-1]
+    text = svg.read_text()
+    assert 'repeatCount="1" fill="freeze"' in text and "indefinite" not in text
+    loop, _ = extension.operators.export.letters_loop(bpy.context, [obj], size=300)
+    assert not loop.loops and loop.n_frames == LENGTH + 1
+    frames = [0, LENGTH // 2, LENGTH]
+    scores = [iou(ink_of(p), reference_ink(loop, f)) for f, p in zip(frames, rlottie_frames(lottie, frames))]
+    assert min(scores) >= 0.98, scores
