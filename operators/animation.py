@@ -101,6 +101,27 @@ def motion_of(obj) -> Motion:
     raise ValueError(f"the {letter.drive_kind.title()} drive is not available in this build; choose Loop")
 
 
+def played_frames(letters) -> tuple[range, bool] | None:
+    """The scene frames `letters` play together and whether they loop: one loop (every
+    letter's the same), or every Once from the earliest first frame to the latest last (a title's
+    stagger included); None when nothing moves."""
+    motions = [motion_of(obj) for obj in letters]
+    if not motions:
+        return None
+    if len({motion.loops for motion in motions}) > 1:
+        raise ValueError("some selected letters loop and some play once: give them the same Drive kind, or export "
+                          "them one by one")
+    if not motions[0].loops:
+        spans = [span_frames(motion) for motion in motions]
+        return range(min(s[0] for s in spans), max(s[-1] for s in spans) + 1), False
+    loops = {(obj.modal_letter.start_frame, obj.modal_letter.loop_frames) for obj in letters}
+    if len(loops) > 1:
+        raise ValueError("the selected letters loop differently (Start and Loop): give them the same Start and "
+                          "Loop in the Drive panel, or export them one by one")
+    start, length = loops.pop()
+    return range(start, start + length), True
+
+
 def turns_of(obj, stored: StoredBasis | None = None) -> Turns | None:
     """The letter's real turns (every rotate mode, with each separate piece's spin), or None when
     its turns are linear. Raises ValueError for a spin on a part that is joined to another."""

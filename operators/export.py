@@ -15,7 +15,6 @@ import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..modal_core.drive.keys import span_frames
 from ..modal_core.export import ExportError, GlyphFrames, frame_loop, write_lottie, write_svg
 from ..modal_core.export.frames import DEFAULT_SIZE, DEFAULT_TOLERANCE, srgb_from_linear, writable_target
 from ..modal_core.geometry.outline import Outline
@@ -64,27 +63,6 @@ def _outline_now(obj, depsgraph, to_plane) -> Outline:
     return Outline.from_bezier_points(splines, fill_rule=BLENDER_FILL_RULE)
 
 
-def played_frames(letters) -> tuple[range, bool] | None:
-    """The scene frames the moving `letters` play together and whether they loop: one loop (every
-    letter's the same), or every Once from the earliest first frame to the latest last (a title's
-    stagger included); None when nothing moves."""
-    motions = [animation.motion_of(obj) for obj in letters]
-    if not motions:
-        return None
-    if len({motion.loops for motion in motions}) > 1:
-        raise ExportError("some selected letters loop and some play once: give them the same Drive kind, or export "
-                          "them one by one")
-    if not motions[0].loops:
-        spans = [span_frames(motion) for motion in motions]
-        return range(min(s[0] for s in spans), max(s[-1] for s in spans) + 1), False
-    loops = {(obj.modal_letter.start_frame, obj.modal_letter.loop_frames) for obj in letters}
-    if len(loops) > 1:
-        raise ExportError("the selected letters loop differently (Start and Loop): give them the same Start and "
-                          "Loop in the Drive panel, or export them one by one")
-    start, length = loops.pop()
-    return range(start, start + length), True
-
-
 def letters_loop(context, letters, size: int = DEFAULT_SIZE):
     """The letters over one loop (or a Once's action, first frame to last) as
     `modal_core.export.Loop` (the scene's frame rate); the letters' notes (stills) ride along on
@@ -95,7 +73,10 @@ def letters_loop(context, letters, size: int = DEFAULT_SIZE):
     moving = [obj for obj in letters if animation.is_driven(obj) or animation.is_baked(obj)]
     notes = [f"'{obj.name}' has no drive: exported as a still (press a preset's ▶ or Apply Drive to move it)"
              for obj in letters if obj not in moving]
-    frames, loops = played_frames(moving) or (range(scene.frame_current, scene.frame_current + 1), True)
+    try:
+        frames, loops = animation.played_frames(moving) or (range(scene.frame_current, scene.frame_current + 1), True)
+    except ValueError as exc:
+        raise ExportError(str(exc)) from None
     start = frames[0]
     to_plane = letters[0].matrix_world.inverted()
     per_frame = {obj.name: [] for obj in letters}
@@ -235,7 +216,7 @@ class MKT_OT_export_video(bpy.types.Operator, ExportHelper):
             return {'CANCELLED'}
         if not (animation.is_driven(letter) or animation.is_baked(letter)):
             self.report({'WARNING'}, f"'{letter.name}' has no drive: the video shows it still")
-        frames = played_frames([letter]) if animation.is_driven(letter) or animation.is_baked(letter) else None
+        frames = animation.played_frames([letter]) if animation.is_driven(letter) or animation.is_baked(letter) else None
         frames = frames[0] if frames else range(scene.frame_current, scene.frame_current + 1)
         saved = [(scene, "frame_start", scene.frame_start), (scene, "frame_end", scene.frame_end),
                  (render, "filepath", render.filepath), (render, "use_file_extension", render.use_file_extension),

@@ -7,6 +7,7 @@ reuses the same camera, light, material and world, so it only re-frames.
 import bpy
 from mathutils import Euler, Vector
 
+from . import animation
 from .modes import ModalCurveOperator
 
 CAMERA, LIGHT, INK, WORLD = "Modal Camera", "Modal Light", "Modal Ink", "Modal World"
@@ -87,13 +88,16 @@ def frame_letters(scene, objects) -> None:
     scene.world = _world()
     # Graphic, not photographic: colours as chosen, paper stays paper (Filmic/AgX would grey it).
     scene.view_settings.view_transform = 'Standard'
-    letter = objects[0].modal_letter
-    scene.frame_start, scene.frame_end = letter.start_frame, letter.start_frame + letter.loop_frames - 1
+    try:
+        frames, _ = animation.played_frames(objects)
+    except ValueError:  # glyphs edited to loop differently: the first one's loop, as shown in its panel
+        frames, _ = animation.played_frames(objects[:1])
+    scene.frame_start, scene.frame_end = frames[0], frames[-1]
 
 
 class MKT_OT_setup_render(ModalCurveOperator, bpy.types.Operator):
     """Frame the letter with a camera and a light, give it an ink material if it has none, and set the
-    frame range to one loop (Cycles and EEVEE)"""
+    frame range to one loop, or a Once's action (Cycles and EEVEE)"""
     bl_idname = "mkt.setup_render"
     bl_label = "Set Up Render"
 

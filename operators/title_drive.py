@@ -118,7 +118,7 @@ class MKT_OT_unbake_title(TitleOperator, bpy.types.Operator):
 
 class MKT_OT_setup_title_render(TitleOperator, bpy.types.Operator):
     """Frame the whole title with a camera and a light, give glyphs without a material the ink, and set
-    the frame range to one loop (Cycles and EEVEE)"""
+    the frame range to one loop, or every glyph's Once (Cycles and EEVEE)"""
     bl_idname = "mkt.setup_title_render"
     bl_label = "Set Up Render"
 

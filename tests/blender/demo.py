@@ -6,7 +6,8 @@ folder, exactly as a designer would use it: Compute Modes, a preset, Set Up Rend
 `K_loop.gif` (one seamless loop), `K_strip.png` (eight frames of it side by side) and
 `K_loop.blend` (which plays without the extension: its drivers are simple expressions). Then
 `title_loop.gif`: the title "Hello" (built-in font) waving, the wave staggered left to right
-through its glyphs. Then
+through its glyphs; `once_title.gif`: the same title entering once, each glyph from a pose of its
+own to rest, staggered. Then
 `presets_sheet.png`: every preset (columns) on K A R S W (rows) in the built-in font, four frames
 of the loop each, drawn from the curve Blender evaluates; and `smoothness_builtin.json`, the
 smoothness measure (`modal_core.metrics.smoothness`) of the same clips over 16 frames.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,6 +38,8 @@ STRIP_FRAMES = 8
 SHEET_FRAMES = (0, 4, 8, 12)  # of a 16-frame loop
 MEASURED_FRAMES = 16
 TITLE_STAGGER = 0.5  # half a loop from the H to the o: the wave reads as travelling
+ONCE_POSE = {"rotate": 1.0, "bend": 1.0}  # each glyph's entrance pose: slider per mode kind
+ONCE_HOLD = 8  # frames the landed title holds at the end of once_title.gif
 
 
 def presets_sheet(bpy, out: Path) -> list[dict]:
@@ -104,6 +108,26 @@ def title_loop(bpy, args) -> None:
     print(f"wrote {args.out / 'title_loop.gif'} and {args.out / 'title_loop.blend'}")
 
 
+def once_title(bpy, args) -> None:
+    """"Hello" entering once: each glyph from a pose of its own (its parts turned, the letter bent)
+    to rest, the wave playing on the way, each glyph later than the one before; rendered with Cycles."""
+    harness.text_object("Hello")
+    bpy.ops.mkt.compute_modes()
+    title = bpy.context.active_object
+    settings = title.modal_title
+    settings.drive_kind, settings.once.action, settings.once.easing = 'ONCE', 'ENTRANCE', 'EASE_OUT'
+    settings.once.length = settings.loop_frames = args.frames
+    for glyph in sys.modules[harness.PACKAGE].operators.title.glyphs_of(title):
+        for mode in glyph.modal_letter.modes:
+            mode.pose = ONCE_POSE.get(mode.kind, 0.0)
+    bpy.ops.mkt.apply_title_preset(preset='wave', stagger=TITLE_STAGGER, direction='LEFT_TO_RIGHT')
+    bpy.ops.mkt.setup_title_render()
+    bpy.context.scene.frame_end += ONCE_HOLD  # the landed title, held
+    bpy.ops.wm.save_as_mainfile(filepath=str((args.out / "once_title.blend").resolve()))
+    render_loop(bpy, args.out / "once_title.gif")
+    print(f"wrote {args.out / 'once_title.gif'} and {args.out / 'once_title.blend'}")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tests.blender.demo", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -138,6 +162,8 @@ def main(argv=None) -> int:
 
     fresh_scene(bpy, args, 2 * args.size)
     title_loop(bpy, args)
+    fresh_scene(bpy, args, 2 * args.size)
+    once_title(bpy, args)
 
     measured = presets_sheet(bpy, args.out)
     (args.out / "smoothness_builtin.json").write_text(json.dumps(measured, indent=1, default=float))
