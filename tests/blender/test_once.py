@@ -106,8 +106,11 @@ def test_a_presets_once_starts_and_ends_on_its_poses_and_bake_keys_the_drivers(b
     for fcurve in fcurves:
         assert not fcurve.modifiers  # no Cycles: a Once holds its last pose
         assert [k.co[0] for k in fcurve.keyframe_points] == list(range(first, last + 1))
-    for frame in frames:  # whole frames, before, on and after the action
-        assert np.abs(shape_at(bpy, obj, frame) - driven[frame]).max() * px(obj) < 1e-3
+    # whole frames, before, on and after the action; 5.0 plays a driven slider under 1e-4 as 0
+    # (`predict.slider_tolerance`), a key does not: ~1e-3 px apart there
+    tolerance = 1e-3 if bpy.app.version < (5, 0, 0) else 5e-3
+    for frame in frames:
+        assert np.abs(shape_at(bpy, obj, frame) - driven[frame]).max() * px(obj) < tolerance
     assert not [name for name in obj.keys() if name.startswith("mkt_")]  # the shared time went with the drivers
 
 
