@@ -4,7 +4,9 @@ The one writer: whatever the drive (a loop, a once-action, a strike), its held p
 turns, `motion_of` puts it on the timeline and `modal_core.drive.keys.Keys` says what every key
 plays (a mode key's value is α / its key unit, units kept in the stored basis; a turned rotate
 mode adds a turn key). Drivers are simple expressions of `frame`, so playback needs no Python and
-no "Auto Run". Baking samples the same values at every frame the motion spans; a loop's keys get
+no "Auto Run". A motion's shared variables (a once-drive's frames since its start) are each one
+driven custom property on the object (`mkt_<name>`), read by every key's driver as a variable of
+that name. Baking samples the same values at every frame the motion spans; a loop's keys get
 a Cycles modifier (the loop repeats for ever), a once-action's and a strike's hold their first and
 last pose.
 """
@@ -14,7 +16,8 @@ from bpy.app.handlers import persistent
 
 from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.drive.hold import Hold, held_core, hold_of
-from ..modal_core.drive.keys import Keys, Motion, span_frames
+from ..modal_core.drive.keys import Keys, Motion, shared_variables, span_frames
+from ..modal_core.drive.once import Once
 from ..modal_core.drive.periodic import Drive, phase_groups
 from ..modal_core.drive.strike import Strike, strike, strike_frames
 from ..modal_core.drive.turns import TURN_KEY, Turns, turn_offsets
@@ -91,14 +94,54 @@ def strike_of(obj, settings=None, delay: float | None = None) -> Strike:
                   check=stroke_check(obj, stored))
 
 
+def once_start(letter) -> int:
+    """The frame a Once begins on: its Start, late by its offset (a title's stagger) as a fraction of
+    its length, on a whole frame (so a bake keys its first and last pose exactly)."""
+    return letter.start_frame + round(letter.offset * letter.once.length)
+
+
+def once_of(letter, hold: Hold | None = None) -> Once:
+    """The letter's Once: its action between rest and its pose (slider values × key units), the drive's
+    harmonics as its motion, `hold`'s parts kept still in both (the pose is one time function for
+    every mode: one group)."""
+    pose = np.array([mode.pose for mode in letter.modes]) * key_units(letter)
+    if hold is not None:
+        pose = hold.project(pose, np.zeros(len(pose), int))
+    once = letter.once
+    return Once.of_action(once.action, drive_of(letter, hold), pose, once_start(letter), once.length,
+                          letter.loop_frames, once.easing)
+
+
 def motion_of(obj) -> Motion:
     """The letter's drive (its Drive kind) on its timeline, held parts kept still: what its keys play."""
     letter = obj.modal_letter
-    if letter.drive_kind == 'LOOP':
-        return drive_of(letter, hold_of_letter(obj)).on_timeline(drive_start(letter), letter.loop_frames)
     if letter.drive_kind == 'STRIKE':
         return strike_of(obj)
-    raise ValueError(f"the {letter.drive_kind.title()} drive is not available in this build; choose Loop")
+    hold = hold_of_letter(obj)
+    if letter.drive_kind == 'ONCE':
+        return once_of(letter, hold)
+    return drive_of(letter, hold).on_timeline(drive_start(letter), letter.loop_frames)
+
+
+def played_frames(letters) -> tuple[range, bool] | None:
+    """The scene frames `letters` play together and whether they loop: one loop (every
+    letter's the same), or every Once or strike from the earliest first frame to the latest last (a
+    title's stagger included); None when nothing moves."""
+    motions = [motion_of(obj) for obj in letters]
+    if not motions:
+        return None
+    if len({motion.loops for motion in motions}) > 1:
+        raise ValueError("some selected letters loop and some play once: give them the same Drive kind, or export "
+                          "them one by one")
+    if not motions[0].loops:
+        spans = [span_frames(motion) for motion in motions]
+        return range(min(s[0] for s in spans), max(s[-1] for s in spans) + 1), False
+    loops = {(obj.modal_letter.start_frame, obj.modal_letter.loop_frames) for obj in letters}
+    if len(loops) > 1:
+        raise ValueError("the selected letters loop differently (Start and Loop): give them the same Start and "
+                          "Loop in the Drive panel, or export them one by one")
+    start, length = loops.pop()
+    return range(start, start + length), True
 
 
 def turns_of(obj, stored: StoredBasis | None = None) -> Turns | None:
@@ -210,23 +253,42 @@ def is_baked(obj) -> bool:
 
 
 REFUSED: dict[int, str] = {}  # Object.session_uid -> why its edited settings could not be played
+SHARED_PREFIX = "mkt_"  # the object's custom property that plays a motion's shared variable: mkt_<name>
+
+
+def _shared_path(name: str) -> str:
+    return f'["{SHARED_PREFIX}{name}"]'
+
+
+def _scripted(driver, expression: str) -> None:
+    driver.type = 'SCRIPTED'
+    driver.expression = expression
 
 
 def write_drivers(obj, motion: Motion | None = None) -> None:
     """One driver per key the drive plays (`motion`, or the letter's own): its slider value as a
-    simple expression of `frame`. A turn key that no longer turns is left at rest, undriven.
-    ValueError, before anything is written, for settings that cannot play."""
+    simple expression of `frame` and the motion's shared variables. A turn key that no longer turns
+    is left at rest, undriven. ValueError, before anything is written, for settings that cannot play."""
     keys = keys_of(obj)
-    expressions = keys.expressions(motion or motion_of(obj))
+    motion = motion or motion_of(obj)
+    expressions = keys.expressions(motion)
+    variables = shared_variables(motion)
     REFUSED.pop(obj.session_uid, None)
     _ensure_turn_keys(obj, keys)
     remove_drivers(obj)
     for kb in _key_blocks(obj)[1]:
         kb.value = 0.0
+    for name, expression in variables.items():
+        obj[SHARED_PREFIX + name] = 0.0
+        _scripted(obj.driver_add(_shared_path(name)).driver, expression)
     for kb, expression in zip(_played_blocks(obj, keys), expressions):
         driver = kb.driver_add("value").driver
-        driver.type = 'SCRIPTED'
-        driver.expression = expression
+        for name in variables:
+            variable = driver.variables.new()
+            variable.name, variable.type = name, 'SINGLE_PROP'
+            target = variable.targets[0]
+            target.id_type, target.id, target.data_path = 'OBJECT', obj, _shared_path(name)
+        _scripted(driver, expression)
 
 
 def drive_problem(obj) -> str | None:
@@ -294,8 +356,12 @@ def unregister():
 
 
 def remove_drivers(obj) -> None:
+    """The keys' drivers, and the shared variables' driven properties they read."""
     for kb in _key_blocks(obj)[1]:
         kb.driver_remove("value")
+    for name in [name for name in obj.keys() if name.startswith(SHARED_PREFIX)]:
+        obj.driver_remove(f'["{name}"]')
+        del obj[name]
 
 
 def bake(obj) -> np.ndarray:

@@ -7,7 +7,6 @@ reuses the same camera, light, material and world, so it only re-frames.
 import bpy
 from mathutils import Euler, Vector
 
-from ..modal_core.drive.keys import span_frames
 from . import animation
 from .modes import ModalCurveOperator
 
@@ -53,9 +52,12 @@ def _world():
 
 def frame_letters(scene, objects) -> None:
     """Camera, light, material and world for the letters (one, or a title's glyphs, facing the way
-    the first faces); the scene's frame range becomes one loop (a strike: its ring-down). ValueError,
-    before anything is written, for a strike whose settings cannot play."""
-    frames = frame_range(objects)
+    the first faces); the scene's frame range becomes one loop (a Once: its action, a strike: its
+    ring-down). ValueError, before anything is written, for settings that cannot play."""
+    try:
+        frames, _ = animation.played_frames(objects)
+    except ValueError:  # glyphs edited to loop differently: the first one's loop, as shown in its panel
+        frames, _ = animation.played_frames(objects[:1])  # settings that cannot play raise here
     corners = [obj.matrix_world @ Vector(c) for obj in objects for c in obj.bound_box]
     centre = sum(corners, Vector()) / len(corners)
     rotation = objects[0].matrix_world.to_quaternion()
@@ -91,22 +93,12 @@ def frame_letters(scene, objects) -> None:
     scene.world = _world()
     # Graphic, not photographic: colours as chosen, paper stays paper (Filmic/AgX would grey it).
     scene.view_settings.view_transform = 'Standard'
-    scene.frame_start, scene.frame_end = frames
-
-
-def frame_range(objects) -> tuple[int, int]:
-    """The frames to render: one loop of the first letter's; a strike's every glyph's, to the end of
-    its ring-down (the last glyph struck rings last)."""
-    letter = objects[0].modal_letter
-    if letter.drive_kind != 'STRIKE':
-        return letter.start_frame, letter.start_frame + letter.loop_frames - 1
-    spans = [span_frames(animation.motion_of(obj)) for obj in objects]
-    return int(min(s[0] for s in spans)), int(max(s[-1] for s in spans))
+    scene.frame_start, scene.frame_end = frames[0], frames[-1]
 
 
 class MKT_OT_setup_render(ModalCurveOperator, bpy.types.Operator):
     """Frame the letter with a camera and a light, give it an ink material if it has none, and set the
-    frame range to one loop or the strike's ring-down (Cycles and EEVEE)"""
+    frame range to one loop, a Once's action or a strike's ring-down (Cycles and EEVEE)"""
     bl_idname = "mkt.setup_render"
     bl_label = "Set Up Render"
 

@@ -53,18 +53,24 @@ def make_title(context, text, glyphs, curves, overrides, name: str):
     return title, made
 
 
+def _enum_value(owner, name: str) -> int:
+    return owner.bl_rna.properties[name].enum_items[getattr(owner, name)].value
+
+
 def drive_fingerprint(letter) -> list[float]:
-    """Every number the glyph's drive plays, flat: what the title wrote, or an override."""
+    """Every number the glyph's drive plays, flat (a choice by its enum value): what the title wrote,
+    or an override."""
     amplitudes = [a for mode in letter.modes for a in mode.amplitudes]
-    strike = letter.strike
+    strike, once = letter.strike, letter.once
     try:
         strikes = list(strike_frames(strike.frames))
     except ValueError:  # frames that cannot play: unlike any the title wrote
         strikes = [float("nan")]
     return [*amplitudes, *(part.phase for part in letter.parts), letter.whole_phase, letter.loop_frames,
-            letter.start_frame, letter.speed, letter.a_max, letter.offset,
-            letter.bl_rna.properties["drive_kind"].enum_items.find(letter.drive_kind), strike.pitch, strike.damping,
-            strike.strength, *strikes]
+            letter.start_frame, letter.speed, letter.a_max, letter.offset, _enum_value(letter, "drive_kind"),
+            strike.pitch, strike.damping, strike.strength, *strikes,
+            *(mode.pose for mode in letter.modes), _enum_value(once, "action"), once.length,
+            _enum_value(once, "easing")]
 
 
 def is_overridden(obj) -> bool:

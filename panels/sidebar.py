@@ -115,6 +115,8 @@ class MKT_PT_title(_TitlePanel, bpy.types.Panel):
         row.prop(settings, "direction", text="")
         if settings.direction == 'RANDOM':
             layout.prop(settings, "stagger_seed")
+        if settings.drive_kind == 'ONCE':
+            draw_once(layout, settings.once)
         col = layout.column(align=True)
         if strikes:  # a strike counts its stagger in frames: the Loop is its span
             col.prop(settings, "loop_frames", text="Stagger Span")
@@ -192,6 +194,9 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
             if problem:
                 wrapped_label(layout, f"Still playing the last settings: {problem}", icon='ERROR')
         else:
+            if letter.drive_kind == 'ONCE':
+                draw_once(layout, letter.once)
+                layout.operator("mkt.pose_from_sliders", icon='ARMATURE_DATA')
             row = layout.row(align=True)
             row.prop(letter, "preset", text="")
             if letter.preset == 'gait':
@@ -242,6 +247,14 @@ class MKT_PT_drive_amplitudes(_IntactSubpanel, bpy.types.Panel):
             col = box.column(align=True)
             for mode in modes:
                 col.prop(mode, "amplitudes", text=mode.kind.replace("_", " "))
+
+
+def draw_once(layout, once) -> None:
+    """A Once drive's action, length and easing (a letter's or a title's)."""
+    layout.row().prop(once, "action", expand=True)
+    row = layout.row(align=True)
+    row.prop(once, "length")
+    row.prop(once, "easing", text="")
 
 
 def wrapped_label(layout, text: str, icon: str = 'NONE', width: int = 42) -> None:
