@@ -62,6 +62,7 @@ demo: extension
 	@echo "demo: open out/K_loop.gif (K, built-in font, Cycles) and out/K_loop.blend in Blender;"
 	@echo "      out/title_loop.gif the title Hello, the wave staggered left to right (+ out/title_loop.blend),"
 	@echo "      out/strike.gif K struck at frames 1 and 37, ringing down at its own pitches,"
+	@echo "      out/hold.gif two F's flapping, the right one with its post held (its arms hinge on it),"
 	@echo "      out/once_title.gif the same title entering once, each glyph from its pose to rest, staggered,"
 	@echo "      out/presets_sheet.png shows every preset on K A R S W (built-in font, as Blender plays them),"
 	@echo "      out/K_modes.png every mode of K at slider +-1, out/parts_dejavu_sans.png the parts of A-Z"

@@ -60,7 +60,8 @@ class PresetFields:
 
 
 class PlayingOperator(ModalCurveOperator):
-    """An operator that plays the drive: refused, with what to do, while its settings cannot play."""
+    """An operator that fills the drive, then plays it: refused, with what to do and before it fills
+    anything, while the letter's other settings cannot play (a spin on a joined part, say)."""
 
     def refused(self, obj) -> bool:
         if super().refused(obj):
@@ -88,7 +89,7 @@ class MKT_OT_apply_preset(PresetFields, PlayingOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_apply_drive(PlayingOperator, bpy.types.Operator):
+class MKT_OT_apply_drive(ModalCurveOperator, bpy.types.Operator):
     """Play the drive: one sine driver per shape key (a simple expression: no Python, no Auto Run needed)"""
     bl_idname = "mkt.apply_drive"
     bl_label = "Apply Drive"
@@ -142,7 +143,7 @@ class MKT_OT_pose_from_sliders(ModalCurveOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_bake_drive(PlayingOperator, bpy.types.Operator):
+class MKT_OT_bake_drive(ModalCurveOperator, bpy.types.Operator):
     """Bake the drive to keyframes over every frame it spans: a loop's repeated by a Cycles modifier, a
     Once's and a strike's holding their first and last pose"""
     bl_idname = "mkt.bake_drive"
@@ -159,7 +160,7 @@ class MKT_OT_bake_drive(PlayingOperator, bpy.types.Operator):
         return {'FINISHED'}
 
 
-class MKT_OT_unbake_drive(PlayingOperator, bpy.types.Operator):
+class MKT_OT_unbake_drive(ModalCurveOperator, bpy.types.Operator):
     """Back from keyframes to the live sine drivers"""
     bl_idname = "mkt.unbake_drive"
     bl_label = "Unbake"

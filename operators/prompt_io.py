@@ -71,6 +71,7 @@ def job_settings(letter, *, steps: int, seed: int, frames: int, frozen_shape: bo
         "preview_every": scaled(defaults["preview_every"]), "checkpoint_every": scaled(defaults["checkpoint_every"]),
         "device": device, "prior": {"kind": "diffusion", "model": model, "allow_download": allow_download},
         # the letter's directions: what the backend renders is what Blender will play
+        "drive": "once" if letter.drive_kind == 'ONCE' else "loop",
         "hold": [part.name for part in letter.parts if part.hold], "turns": letter.real_turns,
         "spins": [part.spin for part in letter.parts] if any(part.spin for part in letter.parts) else [],
     }
@@ -172,9 +173,24 @@ def _settings_written(letter, job_dir, job: dict, result: dict) -> list[tuple]:
             (record, "model", settings["prior"]["model"], "settings.prior.model"),
             (record, "job_dir", str(job_dir), "the job folder"),
             (letter, "real_turns", settings["turns"], "settings.turns"),
+            *_drive_written(letter, settings, result),
             *((part, "hold", part.name in settings["hold"], "settings.hold") for part in letter.parts),
             *((part, "spin", spin, f"settings.spins[{i}]") for i, (part, spin) in
               enumerate(zip(letter.parts, settings["spins"] or [0] * len(letter.parts))))]
+
+
+def _drive_written(letter, settings: dict, result: dict) -> list[tuple]:
+    """The drive kind, and for a once-drive the exit it learned: from rest over the job's frames (its
+    last frame the pose, one frame of Blender's per frame of the backend's) to its end pose."""
+    if settings["drive"] != "once":
+        return [(letter, "drive_kind", 'LOOP', "settings.drive")]
+    units = np.asarray(letter["basis"]["key_units"], float)
+    return [(letter, "drive_kind", 'ONCE', "settings.drive"), (letter.once, "action", 'EXIT', "settings.drive"),
+            (letter.once, "easing", 'SMOOTH', "settings.drive"),
+            (letter.once, "length", settings["frames"] - 1, "settings.frames"),
+            (letter, "loop_frames", settings["frames"], "settings.frames"),
+            *((mode, "pose", float(end / unit), f"result.json end[{m}]")
+              for m, (mode, end, unit) in enumerate(zip(letter.modes, result["end"], units)))]
 
 
 def _check_fits_blender(written: list[tuple]) -> None:

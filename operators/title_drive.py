@@ -61,10 +61,9 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
         for obj, offset in zip(glyphs, offsets):
             fill_preset(obj, self.preset, self.seed, self.strength)
             letter = obj.modal_letter
-            letter.drive_kind = 'LOOP'
             letter.loop_frames, letter.start_frame, letter.speed = (settings.loop_frames, settings.start_frame,
                                                                     settings.speed)
-            letter.drive_kind = settings.drive_kind
+            letter.drive_kind = 'ONCE' if settings.drive_kind == 'ONCE' else 'LOOP'  # a preset on a strike: a loop
             letter.once.action, letter.once.length, letter.once.easing = (settings.once.action, settings.once.length,
                                                                           settings.once.easing)
             letter.offset = float(offset)  # of the loop, or of a Once's length

@@ -40,6 +40,16 @@ def harmonic_coefficients(amplitudes: torch.Tensor, phases: torch.Tensor, phase_
     return a_max * torch.tanh(raw / (a_max * math.sqrt(harmonics)))
 
 
+def once_coefficients(periodic: torch.Tensor, end: torch.Tensor, frames: int) -> torch.Tensor:
+    """α `[F, M]` of a once-drive over `frames` frames from rest to the pose `end` (px): the formula of
+    `modal_core.drive.once` for an exit with smooth easing, u = i / (frames − 1) from the first frame
+    (rest) to the last (the pose): end · smoothstep(u) + sin²(πu) · periodic."""
+    u = torch.arange(frames, dtype=periodic.dtype, device=periodic.device) / max(frames - 1, 1)
+    ramp = u * u * (3 - 2 * u)
+    envelope = 0.5 - 0.5 * torch.cos(2 * math.pi * u)
+    return ramp[:, None] * end[None] + envelope[:, None] * periodic
+
+
 def turned_frames(alpha: torch.Tensor, basis: torch.Tensor, turned: list[int], rates: torch.Tensor,
                   spins: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
     """Σ_m α_m Φ_m `[F, Q, 2]` with the `turned` rotate modes played as real turns, the formula of

@@ -16,7 +16,7 @@ from modal_core.drive.hold import hold_of
 from modal_core.geometry.outline import CANVAS_SIZE, Outline
 
 from . import anchors
-from .geometry import harmonic_coefficients, segment_index, split_contours, turned_frames
+from .geometry import harmonic_coefficients, once_coefficients, segment_index, split_contours, turned_frames
 from .priors import VideoPrior
 from .protocol import PROTOCOL_VERSION, contour_sizes
 from .raster import composite, coverage
@@ -64,6 +64,11 @@ class ModalOptimization:
         initial = torch.randn(n_modes, s["harmonics"], generator=g) * INITIAL_AMPLITUDE_STD
         self.coordinates = (self.amplitude_map @ initial).requires_grad_()
         self.phases = (torch.rand(len(self.phase_names), generator=g) * 2 * math.pi).requires_grad_()
+        # a once-drive's non-returning component: the pose each mode ends in (α px), learned like the
+        # amplitudes and held still like them (the pose is one time function for every mode)
+        self.end = torch.zeros(n_modes).requires_grad_() if s["drive"] == "once" else None
+        self.end_projection = None if hold is None or self.end is None else \
+            torch.tensor(hold.projection(np.zeros(n_modes, int)), dtype=torch.float32)
         self.free_table = None
         if s["free_drive"]:  # ablation: one free coefficient per frame and mode
             self.free_table = (torch.randn(s["frames"], n_modes, generator=g) * INITIAL_AMPLITUDE_STD).requires_grad_()
@@ -71,7 +76,8 @@ class ModalOptimization:
         self.shape = ShapeNetwork(CANVAS_SIZE)  # points live on the layout's canvas whatever the raster's size
         lr = s["learning_rates"]
         motion = [{"params": [self.free_table], "name": "amplitude"}] if self.free_table is not None else \
-            [{"params": [self.coordinates], "name": "amplitude"}, {"params": [self.phases], "name": "phase"}]
+            [{"params": [self.coordinates] + ([self.end] if self.end is not None else []), "name": "amplitude"},
+             {"params": [self.phases], "name": "phase"}]
         self.motion_optimizer = torch.optim.Adam(motion, lr=lr["amplitude"])
         self.shape_optimizer = torch.optim.Adam(self.shape.parameters(), lr=lr["shape"])
         self.step = 0
@@ -101,11 +107,20 @@ class ModalOptimization:
         with torch.no_grad():
             self.coordinates.copy_(self.amplitude_map @ torch.as_tensor(amplitudes, dtype=torch.float32))
 
+    @property
+    def end_pose(self) -> torch.Tensor | None:
+        """A once-drive's end pose (n_modes,) α px, the held parts projected still; None for a loop."""
+        if self.end is None or self.end_projection is None:
+            return self.end
+        return self.end_projection @ self.end
+
     def coefficients(self) -> torch.Tensor:
         if self.free_table is not None:
             return self.free_table
         s = self.settings
-        return harmonic_coefficients(self.amplitudes, self.phases, self.phase_group, self.times, s["a_max"], s["speed"])
+        periodic = harmonic_coefficients(self.amplitudes, self.phases, self.phase_group, self.times, s["a_max"],
+                                         s["speed"])
+        return periodic if self.end is None else once_coefficients(periodic, self.end_pose, s["frames"])
 
     def base_points(self) -> torch.Tensor:
         """The sculpted base; exactly the source while sculpting is off (or frozen)."""
@@ -169,6 +184,7 @@ class ModalOptimization:
         return {"protocol": PROTOCOL_VERSION, "step": self.step, "coordinates": self.coordinates.detach().clone(),
                 "phases": self.phases.detach().clone(),
                 "free_table": None if self.free_table is None else self.free_table.detach().clone(),
+                "end": None if self.end is None else self.end.detach().clone(),
                 "shape": self.shape.state_dict(), "motion_optimizer": self.motion_optimizer.state_dict(),
                 "shape_optimizer": self.shape_optimizer.state_dict(), "generator": self.generator.get_state()}
 
@@ -178,6 +194,8 @@ class ModalOptimization:
             self.phases.copy_(state["phases"])
             if self.free_table is not None:
                 self.free_table.copy_(state["free_table"])
+            if self.end is not None:
+                self.end.copy_(state["end"])
         self.shape.load_state_dict(state["shape"])
         self.motion_optimizer.load_state_dict(state["motion_optimizer"])
         self.shape_optimizer.load_state_dict(state["shape_optimizer"])
@@ -203,6 +221,7 @@ class ModalOptimization:
             "phase_names": self.phase_names,
             "phase_group": self.phase_group.tolist(),
             "free_table": None if self.free_table is None else self.free_table.tolist(),
+            "drive": s["drive"], "end": None if self.end is None else self.end_pose.tolist(),
             "a_max": s["a_max"], "speed": s["speed"], "harmonics": s["harmonics"],
             "base_outline": split_contours(base.numpy(), self.sizes),
             "frames": [split_contours(f, self.sizes) for f in frames.numpy()],

@@ -59,6 +59,7 @@ DEFAULT_SETTINGS = {
     "loss_weights": {"sds": 1.0, "perceptual": 2000.0, "conformal": 2000.0, "edge": 100.0},
     "frozen_shape": False,
     "free_drive": False,  # ablation: a free coefficient per mode and frame instead of harmonics
+    "drive": "loop",  # loop: the paper's periodic drive; once: it ends in a learned pose (modal_core.drive.once)
     "hold": [],  # parts kept still (modal_core.drive.hold: a projection of the drive; basis.hold_core)
     "turns": False,  # rotate modes played as real turns (modal_core.drive.turns; basis.turn_rates)
     "spins": [],  # whole turns per loop of each part, in parts.names order (separate pieces); [] for none
@@ -281,6 +282,7 @@ SETTINGS_RULES = {
                      "edge": _loss_weight},
     "frozen_shape": _flag,
     "free_drive": _flag,
+    "drive": _choice("loop", "once"),
     "hold": _names,
     "turns": _flag,
     "spins": _spins,
@@ -695,6 +697,9 @@ def validate_result(result: dict, job: dict) -> None:
         _number(0, len(phases) - 1, whole=True)(group, f"result.json phase_group[{m}]")
     if s["free_drive"]:
         _matrix(result.get("free_table"), "result.json free_table", s["frames"], len(names), _result_number)
+    if s["drive"] == "once":
+        for m, value in enumerate(_list(result.get("end"), "result.json end", "end poses, one per mode", len(names))):
+            _result_number(value, f"result.json end[{m}]")
     if "steps_done" in result:
         _number(0, s["steps"], whole=True)(result["steps_done"], "result.json steps_done")
     sizes = [len(c) for c in job["outline"]["contours"]]

@@ -42,9 +42,12 @@ def shared_variables(motion: Motion) -> dict[str, str]:
 
 
 def span_frames(motion: Motion) -> np.ndarray:
-    """The whole frames a bake keys: from the first frame to the last, both included (a loop's
-    closing frame repeats its first)."""
+    """The whole frames a bake keys: from the first frame to the last, both included. A loop keys
+    exactly one loop and its closing frame, which repeats its first, from the whole frame at or
+    before its start (a title's stagger starts it between frames), so its keys repeat seamlessly."""
     first = int(np.floor(motion.first_frame))
+    if motion.loops:
+        return np.arange(first, first + int(round(motion.length)) + 1)
     return np.arange(first, int(np.ceil(motion.first_frame + motion.length)) + 1)
 
 

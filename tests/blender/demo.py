@@ -7,7 +7,7 @@ folder, exactly as a designer would use it: Compute Modes, a preset, Set Up Rend
 `K_loop.blend` (which plays without the extension: its drivers are simple expressions). Then
 `title_loop.gif`: the title "Hello" (built-in font) waving, the wave staggered left to right
 through its glyphs; `once_title.gif`: the same title entering once, each glyph from a pose of its
-own to rest, staggered. Then `strike.gif`: K struck at frames 1 and 37, every mode ringing at its own
+own to rest, staggered; `hold.gif`: two F's flapping, the right one with its post held. Then `strike.gif`: K struck at frames 1 and 37, every mode ringing at its own
 pitch and dying down (the GIF plays the whole ring-down, then starts again). Then
 `presets_sheet.png`: every preset (columns) on K A R S W (rows) in the built-in font, four frames
 of the loop each, drawn from the curve Blender evaluates; and `smoothness_builtin.json`, the
@@ -42,6 +42,7 @@ TITLE_STAGGER = 0.5  # half a loop from the H to the o: the wave reads as travel
 STRIKE_FRAMES = "1, 37"  # struck again while the first ring is still dying down
 ONCE_POSE = {"rotate": 1.0, "bend": 1.0}  # each glyph's entrance pose: slider per mode kind
 ONCE_HOLD = 8  # frames the landed title holds at the end of once_title.gif
+HOLD_PRESET, HOLD_STRENGTH = 'flap', 1.5  # hold.gif: unheld, the F's post swings half as far as its arms
 
 
 def presets_sheet(bpy, out: Path) -> list[dict]:
@@ -124,6 +125,20 @@ def strike_ring(bpy, args) -> None:
     print(f"wrote {args.out / 'strike.gif'}")
 
 
+def hold_pair(bpy, args) -> None:
+    """Two F's flapping: the left one free, the right one with its post held (its arms hinge on it)."""
+    harness.text_object("F F")
+    bpy.ops.mkt.compute_modes()
+    title = bpy.context.active_object
+    title.modal_title.loop_frames = args.frames
+    bpy.ops.mkt.apply_title_preset(preset=HOLD_PRESET, strength=HOLD_STRENGTH, stagger=0.0)
+    held = sys.modules[harness.PACKAGE].operators.title.glyphs_of(title)[1]
+    next(part for part in held.modal_letter.parts if part.name == "stem").hold = True  # refits its preset
+    bpy.ops.mkt.setup_title_render()
+    render_loop(bpy, args.out / "hold.gif")
+    print(f"wrote {args.out / 'hold.gif'}")
+
+
 def once_title(bpy, args) -> None:
     """"Hello" entering once: each glyph from a pose of its own (its parts turned, the letter bent)
     to rest, the wave playing on the way, each glyph later than the one before; rendered with Cycles."""
@@ -180,6 +195,8 @@ def main(argv=None) -> int:
     title_loop(bpy, args)
     fresh_scene(bpy, args, 2 * args.size)
     once_title(bpy, args)
+    fresh_scene(bpy, args, 2 * args.size)
+    hold_pair(bpy, args)
 
     fresh_scene(bpy, args, args.size)
     strike_ring(bpy, args)

@@ -150,3 +150,16 @@ def test_a_tiny_prior_job_keeps_the_held_stem_still_and_plays_as_the_backend_ren
     core, free = stem_points(obj)
     moved = travel(bpy, obj, range(letter.start_frame, letter.start_frame + 16))
     assert moved[free].max() > 1e-3 and moved[core].max() <= 0.03 * moved[free].max()
+
+
+def test_a_once_job_plays_in_blender_as_the_backend_rendered_it(bpy, prefs, tasks):
+    obj = modal_letter(bpy, "K")
+    obj.modal_letter.drive_kind = 'ONCE'
+    assert bpy.ops.mkt.animate_from_prompt(caption="a letter taking a bow", steps=3, seed=2,
+                                           frozen_shape=True) == {'FINISHED'}
+    job = tasks.job_of(obj)
+    assert job.status == tasks.DONE, job.message
+    letter = obj.modal_letter
+    assert (letter.drive_kind, letter.once.action, letter.once.length) == ('ONCE', 'EXIT', 15)
+    assert any(abs(mode.pose) > 1e-4 for mode in letter.modes)
+    assert_plays_the_backends_frames(bpy, obj, job.job_dir)  # rest at its first frame, the pose at its last

@@ -538,8 +538,8 @@ def _expect_modal(obj, drawn, tasks, still="Still: sliders are free"):
     drive = drawn["MKT_PT_drive.draw"]
     assert drive.texts == [still]
     once = ["mkt.pose_from_sliders"] if letter.drive_kind == 'ONCE' else []
-    assert [op for op, _ in drive.operators] == ["mkt.apply_preset", *once, "mkt.apply_drive", "mkt.remove_drive",
-                                                 "mkt.bake_drive", "mkt.unbake_drive"]
+    assert [op for op, _ in drive.operators] == [*once, "mkt.apply_preset", "mkt.apply_drive", "mkt.remove_drive",
+                                                 "mkt.bake_drive", "mkt.unbake_drive"]  # the drive kind's own first
     assert ("action" in drive.properties) == ("length" in drive.properties) == bool(once)
     render = drawn["MKT_PT_render.draw"]
     # no camera in these states: the video export waits for Set Up Render

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from modal_core.drive.once import Once
 from modal_core.drive.periodic import Drive
 from sds_backend import protocol
 from sds_backend.geometry import turned_frames
@@ -75,3 +76,23 @@ def test_directions_that_name_no_part_are_refused(tmp_path, settings, message):
     with pytest.raises(protocol.ProtocolError, match=message):
         make_job(tmp_path, "x", "K", settings=settings)
     assert not (tmp_path / protocol.JOB_FILE).exists()
+
+
+def test_a_once_job_ends_in_the_pose_it_learned_by_the_once_drives_formula(tiny_pipeline, tmp_path):
+    make_job(tmp_path, "a letter taking a bow", "K", settings=tiny_settings(tiny_pipeline, drive="once",
+                                                                          hold=["stem"], frozen_shape=True))
+    job, result = finished(tmp_path)
+    frames_count = job["settings"]["frames"]
+    assert result["drive"] == "once" and np.abs(result["end"]).max() > 1e-3  # the end pose moved off rest
+    drive = Drive(result["amplitudes"], result["phases"], result["phase_group"], result["a_max"], result["speed"])
+    once = Once(drive, np.zeros(len(result["end"])), np.asarray(result["end"]), 0.0, frames_count - 1, frames_count)
+    alpha = once.alpha(np.arange(frames_count))  # what Blender plays, a frame per backend frame
+    base = np.array([p for c in result["base_outline"] for p in c])
+    expected = base[None] + np.einsum("fm,mqd->fqd", alpha, np.asarray(job["basis"]["displacements"]))
+    frames = frames_of(result)
+    np.testing.assert_allclose(frames, expected, atol=1e-3)
+    np.testing.assert_allclose(frames[0], base, atol=1e-4)  # from rest...
+    np.testing.assert_allclose(frames[-1], expected[-1], atol=1e-4)  # ...to the pose, which the stem keeps still
+    core = np.asarray(job["basis"]["hold_core"])
+    moved = np.linalg.norm(frames - base[None], axis=2).max(axis=0)
+    assert moved[core].max() <= 0.03 * moved[~core].max()
