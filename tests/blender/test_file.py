@@ -75,3 +75,32 @@ def test_a_fresh_blender_reads_everything_back(bpy, tmp_path):
     np.testing.assert_allclose(got["amplitudes"], [m.amplitudes[:] for m in obj.modal_letter.modes], atol=1e-6)
     assert got["fields"] == float(np.abs(stored.fields).sum())
     assert got["point_parts"] == len(stored.point_parts) and got["text"] == "K" and got["source"] == "Text"
+
+
+def test_a_directed_drive_plays_in_a_fresh_blender_without_the_extension(bpy, tmp_path):
+    """A Once with its stem held and its turns real: the turn keys, the once-drive's shared variable
+    and every driver come back and play alike, with no extension and no Python."""
+    harness.text_object("K")
+    bpy.ops.mkt.compute_modes()
+    obj = bpy.context.active_object
+    letter = obj.modal_letter
+    assert bpy.ops.mkt.apply_preset(preset='flap', strength=2.0) == {'FINISHED'}
+    next(p for p in letter.parts if p.name == "stem").hold = True
+    letter.real_turns = True
+    obj.data.shape_keys.key_blocks[letter.modes[5].key].value = 1.5  # the arm raised...
+    assert bpy.ops.mkt.pose_from_sliders() == {'FINISHED'}  # ...and kept raised, once
+    expected = {}
+    for frame in FRAMES:
+        bpy.context.scene.frame_set(frame)
+        expected[str(frame)] = [kb.value for kb in obj.data.shape_keys.key_blocks[1:]]
+    path = tmp_path / "k.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "fresh-user"), "PYTHONPATH": str(harness.REPO)}
+    run = subprocess.run([sys.executable, "-c", READER, str(path), json.dumps(FRAMES)], env=env, cwd=harness.REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-3000:]
+    got = json.loads(run.stdout.strip().splitlines()[-1])
+    assert sum(name.endswith(".turn") for name in got["keys"]) == 3 and all(got["simple"])
+    for frame in expected:
+        np.testing.assert_allclose(got["values"][frame], expected[frame], atol=1e-6)
+    assert max(abs(v) for v in expected[str(FRAMES[-1])]) > 0.1  # it moved
