@@ -104,12 +104,7 @@ class MKT_PT_title(_TitlePanel, bpy.types.Panel):
             draw_strike(layout, settings.strike)
             layout.operator("mkt.strike_title", icon='PLAY')
         else:
-            row = layout.row(align=True)
-            row.prop(settings, "preset", text="")
-            if settings.preset == 'gait':
-                row.prop(settings, "seed")
-            row.operator("mkt.apply_title_preset", text="", icon='PLAY')
-            layout.prop(settings, "strength", slider=True)
+            draw_preset(layout, settings, "mkt.apply_title_preset")
         row = layout.row(align=True)
         row.prop(settings, "stagger")
         row.prop(settings, "direction", text="")
@@ -197,12 +192,7 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
             if letter.drive_kind == 'ONCE':
                 draw_once(layout, letter.once)
                 layout.operator("mkt.pose_from_sliders", icon='ARMATURE_DATA')
-            row = layout.row(align=True)
-            row.prop(letter, "preset", text="")
-            if letter.preset == 'gait':
-                row.prop(letter, "seed")
-            row.operator("mkt.apply_preset", text="", icon='PLAY')
-            layout.prop(letter, "strength", slider=True)
+            draw_preset(layout, letter, "mkt.apply_preset")
             col = layout.column(align=True)
             col.prop(letter, "loop_frames")
             col.prop(letter, "start_frame")
@@ -219,6 +209,16 @@ class MKT_PT_drive(_IntactSubpanel, bpy.types.Panel):
         row.operator("mkt.unbake_drive", icon='DRIVER')
         layout.label(text="Playing: keyframes (baked)" if baked else
                      "Playing: sine drivers" if driven else "Still: sliders are free", icon='INFO')
+
+
+def draw_preset(layout, settings, operator: str) -> None:
+    """The preset, its seed (the gait's), ▶ and its strength (a letter's or a title's)."""
+    row = layout.row(align=True)
+    row.prop(settings, "preset", text="")
+    if settings.preset == 'gait':
+        row.prop(settings, "seed")
+    row.operator(operator, text="", icon='PLAY')
+    layout.prop(settings, "strength", slider=True)
 
 
 def draw_strike(layout, strike) -> None:

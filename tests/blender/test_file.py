@@ -45,6 +45,15 @@ READER = textwrap.dedent("""
 """)
 
 
+def read_in_fresh_blender(path, tmp_path) -> dict:
+    """What READER sees of the .blend at `path` in a fresh Blender process without the extension."""
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "fresh-user"), "PYTHONPATH": str(harness.REPO)}
+    run = subprocess.run([sys.executable, "-c", READER, str(path), json.dumps(FRAMES)], env=env, cwd=harness.REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
 def test_a_fresh_blender_reads_everything_back(bpy, tmp_path):
     harness.text_object("K")
     bpy.ops.mkt.compute_modes()
@@ -59,11 +68,7 @@ def test_a_fresh_blender_reads_everything_back(bpy, tmp_path):
     path = tmp_path / "k.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
 
-    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "fresh-user"), "PYTHONPATH": str(harness.REPO)}
-    run = subprocess.run([sys.executable, "-c", READER, str(path), json.dumps(FRAMES)], env=env, cwd=harness.REPO,
-                         capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stderr[-3000:]
-    got = json.loads(run.stdout.strip().splitlines()[-1])
+    got = read_in_fresh_blender(path, tmp_path)
     assert got["addon"] == []
     assert got["keys"] == [kb.name for kb in obj.data.shape_keys.key_blocks]
     np.testing.assert_allclose(got["ranges"], [[kb.slider_min, kb.slider_max] for kb in obj.data.shape_keys.key_blocks[1:]])
@@ -95,11 +100,7 @@ def test_a_directed_drive_plays_in_a_fresh_blender_without_the_extension(bpy, tm
         expected[str(frame)] = [kb.value for kb in obj.data.shape_keys.key_blocks[1:]]
     path = tmp_path / "k.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "fresh-user"), "PYTHONPATH": str(harness.REPO)}
-    run = subprocess.run([sys.executable, "-c", READER, str(path), json.dumps(FRAMES)], env=env, cwd=harness.REPO,
-                         capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stderr[-3000:]
-    got = json.loads(run.stdout.strip().splitlines()[-1])
+    got = read_in_fresh_blender(path, tmp_path)
     assert sum(name.endswith(".turn") for name in got["keys"]) == 3 and all(got["simple"])
     for frame in expected:
         np.testing.assert_allclose(got["values"][frame], expected[frame], atol=1e-6)
