@@ -8,6 +8,7 @@ A job is a folder:
     checkpoint.pt   the full optimizer state; `resume` continues from it bit-for-bit on the CPU
     cancel          created by the caller to stop the run at the next step (SIGTERM does the same)
     backend.lock    locked by the one backend running the job (its pid inside); left in place
+    release         tests only: lets a run held at step HOLD_ENV go on (sds_backend.runner.Hold)
     result.json     the learned drive, the sculpted base outline and the frames' outlines
 
 Outlines are lists of closed contours; a contour is a list of [x, y] control points, three per
@@ -34,6 +35,10 @@ RESULT_FILE = "result.json"
 EVENTS_FILE = "events.jsonl"
 CHECKPOINT_FILE = "checkpoint.pt"
 CANCEL_FILE = "cancel"
+RELEASE_FILE = "release"
+# Tests only: a whole step N in the backend's environment holds the run after step N's events until
+# the job folder has RELEASE_FILE or a cancel arrives, so a test can cancel or kill at a known step.
+HOLD_ENV = "MKT_BACKEND_HOLD_AT_STEP"
 PREVIEW_DIR = "previews"
 
 DEFAULT_MODEL = "ali-vilab/text-to-video-ms-1.7b"

@@ -248,6 +248,34 @@ class CancelFlag:
         return self.signalled or self.file.exists()
 
 
+class Hold:
+    """A test's hold: with `protocol.HOLD_ENV` set to a step N, the run waits after step N's events
+    (its step, preview and checkpoint) until the job folder has `protocol.RELEASE_FILE`, a cancel
+    arrives (the file or SIGTERM) or its parent process is gone. A test can then cancel or kill the
+    run at step N for certain, where steps of a fraction of a second would race its reading of the
+    events. Unset, as in every real run, it never waits."""
+
+    POLL_S = 0.05
+
+    def __init__(self, job_dir: Path, steps: int):
+        value = os.environ.get(protocol.HOLD_ENV)
+        if value is not None and not (value.isdecimal() and 1 <= int(value) <= steps):
+            raise ProtocolError(f"{protocol.HOLD_ENV}={value!r} is not a step of this job: a whole number from 1 "
+                                f"to {steps}, or leave it unset (it is for tests)")
+        self.step = int(value) if value is not None else None
+        self.release = job_dir / protocol.RELEASE_FILE
+
+    def __call__(self, step: int, cancel: CancelFlag) -> None:
+        if step != self.step:
+            return
+        # in the log, not an event: the protocol's events are what every real run can print
+        print(f"holding at step {step} until {self.release} exists or the run is cancelled ({protocol.HOLD_ENV})",
+              file=sys.stderr, flush=True)
+        parent = os.getppid()
+        while not (self.release.exists() or cancel or os.getppid() != parent):
+            time.sleep(self.POLL_S)
+
+
 def run_job(job_dir, resume: bool = False, stream=sys.stdout) -> int:
     job_dir = Path(job_dir)
     emit = EventLog(job_dir, stream)
@@ -268,6 +296,7 @@ def _run_claimed(job_dir: Path, job: dict, resume: bool, emit: EventLog) -> int:
     opt = None
     try:
         try:
+            hold = Hold(job_dir, s["steps"])
             device, dtype = resolve_device(s)
             prior = build_prior(job, device, dtype)
             opt = ModalOptimization(job, prior)
@@ -280,7 +309,7 @@ def _run_claimed(job_dir: Path, job: dict, resume: bool, emit: EventLog) -> int:
         except (ProtocolError, PriorError) as exc:
             emit("error", message=str(exc), kind=type(exc).__name__)
             return EXIT_BAD_JOB
-        return _optimize(job_dir, job, opt, device, dtype, resume, emit)
+        return _optimize(job_dir, job, opt, device, dtype, resume, emit, hold)
     except (RuntimeError, MemoryError) as exc:
         memory = out_of_memory(exc)
         if memory is None:
@@ -304,7 +333,8 @@ def _run_claimed(job_dir: Path, job: dict, resume: bool, emit: EventLog) -> int:
         return EXIT_FAILED
 
 
-def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, resume: bool, emit: EventLog) -> int:
+def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, resume: bool, emit: EventLog,
+              hold: Hold) -> int:
     """The steps, from `opt`'s, to the result; faults propagate to `_run_claimed`."""
     s = job["settings"]
     checkpoint = job_dir / protocol.CHECKPOINT_FILE
@@ -343,6 +373,7 @@ def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, r
                 save_checkpoint(opt, checkpoint)
                 last_good = opt.step
                 emit("checkpoint", step=opt.step, path=str(checkpoint))
+            hold(opt.step, cancel)
     finally:
         bar.close()
     protocol.write_json_atomic(job_dir / protocol.RESULT_FILE, opt.result())
