@@ -536,10 +536,10 @@ def register():
     _previews = bpy.utils.previews.new()
 
 
-def unregister():
-    """Stop every process: a disabled extension (or a quitting Blender) leaves no backend behind. A
-    running job checkpoints on SIGTERM, so `python -m sds_backend resume FOLDER` can continue it."""
-    global _previews, SETUP
+def stop_all() -> None:
+    """Stop every process and forget every job, title and the setup; the timer stops. A running job
+    checkpoints on SIGTERM, so `python -m sds_backend resume FOLDER` can continue it."""
+    global SETUP
     if bpy.app.timers.is_registered(tick):
         bpy.app.timers.unregister(tick)
     for job in JOBS.values():
@@ -550,5 +550,11 @@ def unregister():
     if SETUP is not None:
         SETUP.process.stop()
         SETUP = None
+
+
+def unregister():
+    """A disabled extension (or a quitting Blender) leaves no backend behind."""
+    global _previews
+    stop_all()
     bpy.utils.previews.remove(_previews)
     _previews = None

@@ -37,7 +37,7 @@ def main(argv=None) -> int:
         bpy.ops.mkt.compute_modes()
         bpy.ops.mkt.animate_from_prompt(caption="a letter kicking a ball", steps=args.steps, wait=False)
         job = tasks.job_of(bpy.context.active_object)
-        ticks = np.sort(harness.run_until(tasks, lambda: not job.live, timeout=600))
+        ticks = np.sort(harness.run_until(tasks, lambda: not job.live))
     print(f"{'ticks':>6} {'median':>9} {'p95':>9} {'2nd slowest':>12} {'slowest':>9}   (ms, {job.status})")
     print(f"{len(ticks):>6} {np.median(ticks):>9.2f} {np.percentile(ticks, 95):>9.2f} {ticks[-2]:>12.2f} "
           f"{ticks[-1]:>9.2f}")

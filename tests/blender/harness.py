@@ -4,6 +4,9 @@
 resources at a fresh folder (nothing in ~/.config is read or written), installs the linux-x64 zip
 with `extensions.package_install_files` and enables it. Shared by the tests, `make demo` and the
 benchmarks. Blender reads BLENDER_USER_RESOURCES once, when bpy is first imported.
+
+bpy as a module has no event loop: `run_until` ticks the extension's queue as its timer would,
+waiting on the jobs' progress rather than on a clock, and `reset` empties the queue between tests.
 """
 from __future__ import annotations
 
@@ -14,6 +17,8 @@ import tempfile
 import time
 import tomllib
 from pathlib import Path
+
+from sds_backend import protocol
 
 REPO = Path(__file__).resolve().parents[2]
 MANIFEST = tomllib.loads((REPO / "blender_manifest.toml").read_text())
@@ -57,19 +62,87 @@ def text_object(body: str = "K", font=None, name: str = "Text"):
     return obj
 
 
-# generous: make test's other lane shares the 2 cores, and a backend's start (torch) slows most
-RUN_TIMEOUT = 400.0
+# The longest a job may go without a new event (or a change of state) before a wait gives up: the
+# backend's start (torch, the model) is its longest silence, and make test's other lane shares the cores
+STALL_S = 300.0
 
 
-def run_until(tasks, done, timeout=RUN_TIMEOUT) -> list[float]:
+def run_until(tasks, done, stall_s=STALL_S) -> list[float]:
     """Tick the extension's timer as Blender would (bpy as a module has no event loop) until
-    `done()`; how long each tick held the interface (ms)."""
-    deadline, ticks = time.monotonic() + timeout, []
+    `done()`; how long each tick held the interface (ms). A slow machine only makes the wait longer:
+    it fails when nothing progressed for `stall_s` (see `progress`), with what the jobs last said."""
+    ticks, seen, since = [], progress(tasks), time.monotonic()
     while not done():
-        if time.monotonic() > deadline:
-            raise TimeoutError("the job did not end in time")
+        now = progress(tasks)
+        if now != seen:
+            seen, since = now, time.monotonic()
+        elif time.monotonic() - since > stall_s:
+            raise TimeoutError(f"no progress for {stall_s:.0f} s; {last_words(tasks)}")
         start = time.perf_counter()
         tasks.tick()
         ticks.append(1e3 * (time.perf_counter() - start))
         time.sleep(tasks.TICK)
     return ticks
+
+
+def _events_file(job) -> Path:
+    return Path(job.job_dir) / protocol.EVENTS_FILE
+
+
+def progress(tasks) -> tuple:
+    """What moves while the extension's work goes on: each job's status and how much of its event log
+    the backend has written, each title's status, the setup's latest line."""
+    def written(job):
+        try:
+            return _events_file(job).stat().st_size
+        except OSError:  # not started yet
+            return 0
+
+    setup = tasks.SETUP
+    return ([(job.status, written(job)) for job in tasks.JOBS.values()], [t.status for t in tasks.TITLES.values()],
+            (setup.live, setup.message) if setup is not None else None)
+
+
+def _tail(path: Path, lines: int) -> list[str]:
+    try:
+        return path.read_text(errors="replace").splitlines()[-lines:]
+    except OSError:
+        return []
+
+
+def last_words(tasks, lines: int = 6) -> str:
+    """Each job's state with the last lines of its events and of its log, and the setup's."""
+    said = [f"'{job.name}' {job.status}: {job.message}; last events {_tail(_events_file(job), lines)}; "
+            f"log {_tail(Path(job.job_dir) / tasks.LOG_FILE, lines)}" for job in tasks.JOBS.values()]
+    if tasks.SETUP is not None:
+        said.append(f"Set Up Backend: {tasks.SETUP.message}; log {_tail(tasks.SETUP.log, lines)}")
+    return "\n".join(said) or "no job and no setup"
+
+
+def release(job) -> None:
+    """Let a backend held at its step (protocol.HOLD_ENV) go on; before it holds, it then never does."""
+    (Path(job.job_dir) / protocol.RELEASE_FILE).touch()
+
+
+def live_work(tasks) -> list[str]:
+    """Whatever is queued or running in the extension: its jobs, titles and Set Up Backend."""
+    return [*(f"job '{j.name}' {j.status}" for j in tasks.JOBS.values() if j.live),
+            *(f"title '{t.name}' {t.status}" for t in tasks.TITLES.values() if t.live),
+            *(["Set Up Backend"] if tasks.SETUP is not None and tasks.SETUP.live else [])]
+
+
+def reset(tasks) -> None:
+    """Stop every process the extension started and wait for each to exit (a backend checkpoints at
+    its next step; held, at once), then empty the queue: no job, title, setup or timer is left."""
+    children = [job.process.process for job in tasks.JOBS.values() if job.process is not None]
+    if tasks.SETUP is not None:
+        children.append(tasks.SETUP.process.process)
+    tasks.stop_all()
+    for child in children:
+        try:
+            child.wait(timeout=STALL_S)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+            raise RuntimeError(f"pid {child.pid} ({' '.join(map(str, child.args[-2:]))}) ignored SIGTERM for "
+                               f"{STALL_S:.0f} s: killed")

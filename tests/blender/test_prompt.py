@@ -1,7 +1,9 @@
 """Animate from Prompt: the real bpy module and a real backend process on the tiny random prior.
 
 bpy as a module has no event loop, so timers never fire: the tests tick the extension's timer
-callback themselves, as Blender would. How long a tick holds the interface is a benchmark
+callback themselves, as Blender would. A step on the tiny prior takes a fraction of a second, so a
+test that cancels or kills a run holds the backend at a known step (protocol.HOLD_ENV) and acts
+there, instead of racing the steps. How long a tick holds the interface is a benchmark
 (`python -m tests.blender.bench_prompt`), not a timed test.
 """
 import json
@@ -28,12 +30,17 @@ CAPTION = "a letter kicking a ball"
 
 @pytest.fixture
 def tasks(extension):
-    yield extension.operators.tasks
-    for job in extension.operators.tasks.JOBS.values():  # no process outlives its test
-        if job.process is not None:
-            job.process.stop()
-            job.process.process.wait(timeout=60)
-    extension.operators.tasks.JOBS.clear()
+    """The extension's queue (conftest's `empty_queue` stops and empties it after every test)."""
+    return extension.operators.tasks
+
+
+@pytest.fixture
+def hold(monkeypatch):
+    """Backends started from now on hold after this step until released or cancelled."""
+    def at(step: int) -> int:
+        monkeypatch.setenv(protocol.HOLD_ENV, str(step))
+        return step
+    return at
 
 
 @pytest.fixture
@@ -107,7 +114,8 @@ def assert_untouched_and_blender_works(bpy, obj, before, tasks):
     bpy.context.scene.frame_set(5)
 
 
-def test_animate_cancel_resume_and_the_curve_plays_the_backends_frames(bpy, prefs, tasks, tmp_path, monkeypatch):
+def test_animate_cancel_resume_and_the_curve_plays_the_backends_frames(bpy, prefs, tasks, tmp_path, monkeypatch,
+                                                                       hold):
     leak = tmp_path / "leak" / "torch"
     leak.mkdir(parents=True)
     (leak / "__init__.py").write_text("raise ImportError('PYTHONPATH leaked into the backend')")
@@ -116,13 +124,14 @@ def test_animate_cancel_resume_and_the_curve_plays_the_backends_frames(bpy, pref
     bpy.ops.ed.undo_push(message="before")
     before = scene_state(obj)
 
+    held = hold(2)  # the cancel lands at step 2; the resumed run starts after it, so it never holds
     assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, seed=3, wait=False) == {'FINISHED'}
     job = tasks.job_of(obj)
     assert job.process.argv[:2] == [sys.executable, "-I"]
     environ = Path(f"/proc/{job.process.process.pid}/environ").read_bytes().split(b"\0")
     assert not any(var.startswith(b"PYTHON") for var in environ)
     assert not bpy.ops.mkt.animate_from_prompt.poll()  # one job per object
-    run_until(tasks, lambda: job.step >= 2)
+    run_until(tasks, lambda: job.step >= held)
     assert 0 < job.fraction < 1 and "left" in job.progress_text
     assert bpy.ops.mkt.cancel_prompt() == {'FINISHED'}
     run_until(tasks, lambda: not job.live)
@@ -131,7 +140,7 @@ def test_animate_cancel_resume_and_the_curve_plays_the_backends_frames(bpy, pref
     assert scene_state(obj) == before
     assert not (job.job_dir / protocol.RESULT_FILE).exists()
     checkpoint = torch.load(job.job_dir / protocol.CHECKPOINT_FILE, weights_only=True)
-    assert checkpoint["step"] == job.cancelled_step >= 2 and job.resumable
+    assert checkpoint["step"] == job.cancelled_step == held and job.resumable
     assert f"step {job.cancelled_step}" in job.message
 
     assert bpy.ops.mkt.resume_prompt(wait=False) == {'FINISHED'}
@@ -250,16 +259,18 @@ def test_missing_model_folder_fails_with_where_to_get_the_weights(bpy, prefs, ta
     assert_untouched_and_blender_works(bpy, obj, before, tasks)
 
 
-def test_backend_killed_mid_run_fails_readably_and_can_resume(bpy, prefs, tasks):
+def test_backend_killed_mid_run_fails_readably_and_can_resume(bpy, prefs, tasks, hold):
     obj = modal_letter(bpy)
     before = scene_state(obj)
+    held = hold(2)  # killed while it holds, after step 2's checkpoint
     assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, wait=False) == {'FINISHED'}
     job = tasks.job_of(obj)
-    run_until(tasks, lambda: job.checkpoint_step is not None and job.checkpoint_step >= 2)
+    run_until(tasks, lambda: job.checkpoint_step == held)
     os.kill(job.process.process.pid, signal.SIGKILL)
     run_until(tasks, lambda: not job.live)
     assert job.status == tasks.FAILED
-    assert "was killed (SIGKILL)" in job.message and "Resume continues from its checkpoint" in job.message
+    assert f"was killed (SIGKILL) at step {held}" in job.message
+    assert f"Resume continues from its checkpoint at step {held}" in job.message
     assert job.resumable and bpy.ops.mkt.resume_prompt.poll()
     assert_untouched_and_blender_works(bpy, obj, before, tasks)
 
@@ -278,15 +289,16 @@ def test_preview_strip_becomes_a_grid_first_frame_top_left(extension):
     assert grid[-1, 0, 0] == 0 and grid[-1, -1, 0] == 3 and grid[0, 0, 0] == 12 and grid[0, -1, 0] == 15
 
 
-def test_disabling_the_extension_stops_its_backend(bpy, prefs, tasks):
+def test_disabling_the_extension_stops_its_backend(bpy, prefs, tasks, hold):
     import addon_utils
     obj = modal_letter(bpy)
+    held = hold(1)  # disabled while it runs: held at step 1, not done before the disable lands
     assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, wait=False) == {'FINISHED'}
     job = tasks.job_of(obj)
-    run_until(tasks, lambda: job.step >= 1)
+    run_until(tasks, lambda: job.step >= held)
     addon_utils.disable(harness.PACKAGE)
     try:
-        assert job.process.process.wait(timeout=60) == 3  # cancelled by SIGTERM, after a checkpoint
+        assert job.process.process.wait(timeout=harness.STALL_S) == 3  # cancelled by SIGTERM, after a checkpoint
         assert (job.job_dir / protocol.CHECKPOINT_FILE).is_file() and tasks.JOBS == {}
         assert not bpy.app.timers.is_registered(tasks.tick)
     finally:

@@ -1,7 +1,7 @@
 """Animate from Prompt on a title: one backend job per glyph through the one queue, one progress bar,
 the results written together (one undo step) once the last glyph is done; a cancel mid-title leaves
 every glyph as it was, and Resume keeps the glyphs done. The real backend on the tiny random prior,
-ticked by hand as in test_prompt.
+ticked by hand and held at a known step to be cancelled there, as in test_prompt.
 """
 import json
 import re
@@ -10,18 +10,13 @@ import pytest
 
 from sds_backend import protocol
 from tests.blender import harness
-from tests.blender.harness import run_until
-from tests.blender.test_prompt import CAPTION, assert_plays_the_backends_frames, drawn, prefs, scene_state, tasks
+from tests.blender.harness import release, run_until
+from tests.blender.test_prompt import (CAPTION, assert_plays_the_backends_frames, drawn, hold, prefs, scene_state,
+                                       tasks)
 
 BODY = "KBA"
 STEPS = 4  # enough to cancel a glyph mid-run; few, as three glyphs run one after another
 FRAMES = 4  # the model sees 4 frames over the loop (fewer to render: a step takes a third less time)
-
-
-@pytest.fixture
-def titles(tasks):  # noqa: F811  (the fixture imported above)
-    yield tasks
-    tasks.TITLES.clear()
 
 
 def modal_title(bpy, extension, body=BODY):
@@ -49,7 +44,7 @@ def ticked_until(tasks, run, done) -> list[float]:
         fractions.append(run.fraction)
         return done()
 
-    run_until(tasks, sampled, timeout=2 * harness.RUN_TIMEOUT)
+    run_until(tasks, sampled)
     return fractions
 
 
@@ -64,9 +59,11 @@ def assert_every_glyph_plays_its_own_result(bpy, tasks, glyphs, run, seed):
 
 
 def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_one_undo_step(
-        bpy, extension, prefs, titles):
-    # one run for both must-shows: three glyphs run one after another, and this machine is slow
-    tasks = titles
+        bpy, extension, prefs, tasks, hold):
+    # one run for both must-shows: three glyphs run one after another, and this machine is slow.
+    # Each glyph's backend holds after step 2 (a step takes a fraction of a second here): the test
+    # releases the first and the third there, and cancels the second there, for certain.
+    held = hold(2)
     title, glyphs = modal_title(bpy, extension)
     bpy.ops.ed.undo_push(message="before")
     before = [scene_state(g) for g in glyphs]
@@ -83,9 +80,11 @@ def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_
     assert not bpy.ops.mkt.animate_title_from_prompt.poll() and not bpy.ops.mkt.animate_from_prompt.poll()
     assert run.progress_text == "Glyph 1 of 3 ('K'): starting the backend and loading the model"
 
-    fractions = ticked_until(tasks, run, lambda: first.status == tasks.DONE)
+    fractions = ticked_until(tasks, run, lambda: first.step == held)
+    release(first)
+    fractions += ticked_until(tasks, run, lambda: first.status == tasks.DONE)
     assert [scene_state(g) for g in glyphs] == before  # the first glyph's result waits for the others
-    fractions += ticked_until(tasks, run, lambda: second.step >= 2)
+    fractions += ticked_until(tasks, run, lambda: second.step == held)
     bars = drawn(extension.panels.status.draw, bpy.context)[1]
     assert len(bars) == 1 and bars[0].startswith(f"{title.name}: Glyph 2 of 3 ('B'): step ")  # one bar
     assert bars[0].endswith(" s left") and 1 / 3 < run.fraction < 2 / 3
@@ -94,7 +93,7 @@ def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_
     fractions += ticked_until(tasks, run, lambda: not run.live)
 
     assert run.status == tasks.CANCELLED and run.resumable, run.message
-    assert f"glyph 2 of 3 ('B'), step {second.cancelled_step}" in run.message
+    assert second.cancelled_step == held and f"glyph 2 of 3 ('B'), step {held};" in run.message
     assert [job.status for job in run.jobs] == [tasks.DONE, tasks.CANCELLED, tasks.CANCELLED]
     assert third.process is None  # never started
     assert [scene_state(g) for g in glyphs] == before  # the finished first glyph was not applied either
@@ -108,11 +107,13 @@ def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_
     assert resumed is not run and resumed.jobs[0] is first  # kept, not rerun
     assert [job.resume for job in resumed.jobs[1:]] == [True, False]  # from its checkpoint; from the start
     assert [job.job_dir for job in resumed.jobs] == [job.job_dir for job in run.jobs]
+    fractions += ticked_until(tasks, resumed, lambda: resumed.jobs[2].step == held)  # the second resumed past it
+    release(resumed.jobs[2])
     fractions += ticked_until(tasks, resumed, lambda: not resumed.live)
 
     assert resumed.status == tasks.DONE, resumed.message
     assert fractions == sorted(fractions) and fractions[0] == 0.0 and resumed.fraction == 1.0  # one bar, 0 to 1
-    assert len(set(fractions)) > 3 * STEPS // 2  # step by step, not glyph by glyph
+    assert {(g * STEPS + held) / (3 * STEPS) for g in range(3)} <= set(fractions)  # step by step, not glyph by glyph
     assert_every_glyph_plays_its_own_result(bpy, tasks, glyphs, resumed, seed=3)
     assert [started_events(job) for job in resumed.jobs] == [[False], [False, True], [False]]
     assert result_file.stat().st_mtime_ns == written
@@ -127,8 +128,7 @@ def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_
     assert [scene_state(bpy.data.objects[job.name]) for job in run.jobs] == after != before
 
 
-def test_a_glyph_that_fails_fails_the_title_by_name_and_nothing_is_applied(bpy, extension, prefs, titles, tmp_path):
-    tasks = titles
+def test_a_glyph_that_fails_fails_the_title_by_name_and_nothing_is_applied(bpy, extension, prefs, tasks, tmp_path):
     prefs.model = str(tmp_path / "models" / "text-to-video-ms-1.7b")
     title, glyphs = modal_title(bpy, extension)
     before = [scene_state(g) for g in glyphs]
@@ -142,8 +142,7 @@ def test_a_glyph_that_fails_fails_the_title_by_name_and_nothing_is_applied(bpy, 
     assert not any(job.live for job in tasks.JOBS.values()) and tasks.tick() is None  # the timer stops
 
 
-def test_every_glyph_is_checked_before_any_job_is_submitted(bpy, extension, prefs, titles):
-    tasks = titles
+def test_every_glyph_is_checked_before_any_job_is_submitted(bpy, extension, prefs, tasks):
     title, glyphs = modal_title(bpy, extension)
     bpy.context.view_layer.objects.active = glyphs[2]
     assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, wait=False) == {'FINISHED'}
