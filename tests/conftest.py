@@ -1,9 +1,38 @@
+import random
 from pathlib import Path
 
 import pytest
 from fontTools.ttLib import TTFont
 
 from modal_core.geometry.typefaces import default_font
+
+
+def pytest_addoption(parser):
+    parser.addoption("--shuffle", type=int, metavar="SEED",
+                     help="run the test files in an order shuffled by SEED, each file's tests shuffled too "
+                          "(a test that passes only after, or before, another fails in some order)")
+
+
+def pytest_report_header(config):
+    seed = config.getoption("--shuffle")
+    return f"shuffled: --shuffle {seed}" if seed is not None else None
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under --shuffle SEED the same seed gives the same order. Tests stay grouped by file, so that a
+    file's module-scoped fixtures (a Ray head, a finished job) are still made once."""
+    seed = config.getoption("--shuffle")
+    if seed is None:
+        return
+    shuffle = random.Random(seed).shuffle
+    files: dict[Path, list] = {}
+    for item in items:
+        files.setdefault(item.path, []).append(item)
+    groups = list(files.values())
+    shuffle(groups)
+    for group in groups:
+        shuffle(group)
+    items[:] = [item for group in groups for item in group]
 
 
 @pytest.fixture(scope="session")

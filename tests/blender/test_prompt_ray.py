@@ -17,6 +17,7 @@ import pytest
 
 from sds_backend import protocol
 from sds_backend.batch.remote import RELAY_FILE
+from tests.blender import harness
 from tests.blender.test_prompt import (CAPTION, STEPS, assert_plays_the_backends_frames, modal_letter, prefs,
                                        scene_state, tasks)
 
@@ -37,6 +38,15 @@ def answers(port: int) -> bool:
     return True
 
 
+def written(folder: str) -> int:
+    """The bytes under Ray's temp folder: its logs and session files grow as each daemon comes up."""
+    total = 0
+    for path in Path(folder).rglob("*"):
+        with contextlib.suppress(OSError):  # a file Ray renamed or removed meanwhile
+            total += path.stat().st_size if path.is_file() else 0
+    return total
+
+
 @pytest.fixture(scope="module")
 def ray_head():
     """A head node of 2 CPUs on free ports, owned by this module: started in a session of its own
@@ -50,10 +60,13 @@ def ray_head():
          f"--temp-dir={temp}", "--disable-usage-stats"],
         stdout=subprocess.DEVNULL, stderr=log, start_new_session=True)
     try:
-        deadline = time.monotonic() + 120
+        seen, since = written(temp), time.monotonic()
         while not answers(port):
             assert head.poll() is None, f"ray start failed: {log.name}: {Path(log.name).read_text()}"
-            assert time.monotonic() < deadline, "the Ray head did not come up"
+            if written(temp) != seen:
+                seen, since = written(temp), time.monotonic()
+            assert time.monotonic() - since < harness.STALL_S, \
+                f"the Ray head wrote nothing for {harness.STALL_S:.0f} s and does not answer: {temp}"
             time.sleep(0.2)
         yield f"127.0.0.1:{port}"
     finally:
