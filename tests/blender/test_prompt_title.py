@@ -107,7 +107,8 @@ def test_cancel_mid_title_changes_nothing_and_resume_brings_every_glyph_back_in_
     assert resumed is not run and resumed.jobs[0] is first  # kept, not rerun
     assert [job.resume for job in resumed.jobs[1:]] == [True, False]  # from its checkpoint; from the start
     assert [job.job_dir for job in resumed.jobs] == [job.job_dir for job in run.jobs]
-    fractions += ticked_until(tasks, resumed, lambda: resumed.jobs[2].step == held)  # the second resumed past it
+    # the second resumes from step 2, past its hold; the third holds there like the first
+    fractions += ticked_until(tasks, resumed, lambda: resumed.jobs[2].step == held)
     release(resumed.jobs[2])
     fractions += ticked_until(tasks, resumed, lambda: not resumed.live)
 
