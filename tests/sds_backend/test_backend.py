@@ -33,6 +33,20 @@ def run(job_dir, resume=False):
     return code, [json.loads(line) for line in out.getvalue().splitlines()]
 
 
+def held_run(job_dir, step: int) -> subprocess.Popen:
+    """`python -m sds_backend run` held after `step` (protocol.HOLD_ENV), once it says so on stderr:
+    every event up to that step is written, and no later one until it is released or cancelled."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {protocol.HOLD_ENV: str(step)}
+    proc = subprocess.Popen([sys.executable, "-m", "sds_backend", "run", str(job_dir)], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in proc.stderr:  # blocks until the runner holds; ends (and the test fails) if it never does
+        if line.startswith(f"holding at step {step} until"):
+            return proc
+    proc.kill()
+    out, _ = proc.communicate()
+    pytest.fail(f"the run never held at step {step} (exit code {proc.returncode}); stdout: {out[-2000:]}")
+
+
 @pytest.fixture(scope="module")
 def finished(tiny_pipeline, tmp_path_factory):
     job_dir = tmp_path_factory.mktemp("job")
@@ -99,18 +113,13 @@ def test_frozen_shape_leaves_the_base_outline_exactly_unchanged(tiny_pipeline, t
 def test_sigterm_then_resume_equals_an_uninterrupted_run(finished, tiny_pipeline, tmp_path):
     reference, _, _ = finished
     make_job(tmp_path, "a letter kicking a ball", "K", settings=tiny_settings(tiny_pipeline))
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    proc = subprocess.Popen([sys.executable, "-m", "sds_backend", "run", str(tmp_path)], cwd=ROOT, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    cancelled = None
-    for line in proc.stdout:
-        event = protocol.parse_event(line)
-        if event and event["event"] == "step" and event["step"] == 7:
-            proc.send_signal(signal.SIGTERM)  # the step under way when it lands still finishes
-        if event and event["event"] == "cancelled":
-            cancelled = event["step"]
-    assert proc.wait(timeout=120) == EXIT_CANCELLED
-    assert cancelled is not None and 7 <= cancelled < 20
+    proc = held_run(tmp_path, 7)  # SIGTERM lands after step 7 for certain, not some steps later
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate()
+    assert proc.returncode == EXIT_CANCELLED
+    last = protocol.parse_event(out.splitlines()[-1])
+    assert last["event"] == "cancelled" and last["step"] == 7
+    cancelled = last["step"]
     assert not (tmp_path / protocol.RESULT_FILE).exists()
     code, events = run(tmp_path, resume=True)
     assert code == EXIT_DONE and events[0]["step"] == cancelled

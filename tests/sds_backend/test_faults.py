@@ -2,7 +2,6 @@
 Each ends with a clear message and nothing of the job lost; none with a traceback."""
 import errno
 import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -15,22 +14,9 @@ from sds_backend import protocol, runner
 from sds_backend.jobs import make_job
 from sds_backend.optimize import ModalOptimization
 from sds_backend.runner import EXIT_BAD_JOB, EXIT_CANCELLED, EXIT_DONE, EXIT_FAILED
-from tests.sds_backend.test_backend import QUICK, ROOT, run, tiny_settings
+from tests.sds_backend.test_backend import QUICK, ROOT, held_run, run, tiny_settings
 
 ENV = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-
-
-def start_runner(job_dir: Path, stderr=subprocess.DEVNULL) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "sds_backend", "run", str(job_dir)], cwd=ROOT, env=ENV,
-                            stdout=subprocess.PIPE, stderr=stderr, text=True)
-
-
-def read_until_step(proc: subprocess.Popen, step: int) -> None:
-    for line in proc.stdout:
-        event = protocol.parse_event(line)
-        if event and event["event"] == "step" and event["step"] == step:
-            return
-    raise AssertionError(f"the runner ended (exit {proc.wait()}) before step {step}")
 
 
 def folder_bytes(job_dir: Path) -> dict:
@@ -39,11 +25,8 @@ def folder_bytes(job_dir: Path) -> dict:
 
 def test_one_runner_per_folder_and_a_killed_runner_leaves_no_stale_lock(tiny_pipeline, tmp_path):
     make_job(tmp_path, "a letter kicking a ball", "K", settings=tiny_settings(tiny_pipeline))
-    first = start_runner(tmp_path)
+    first = held_run(tmp_path, 6)  # past its first checkpoint (step 5), held: the folder's bytes hold still
     try:
-        read_until_step(first, 6)  # past its first checkpoint (step 5)
-        first.send_signal(signal.SIGSTOP)  # frozen, so that the folder's bytes hold still
-        os.waitpid(first.pid, os.WUNTRACED)
         before = folder_bytes(tmp_path)
         assert protocol.CHECKPOINT_FILE in before and protocol.EVENTS_FILE in before
         for resume in (False, True):
@@ -57,8 +40,7 @@ def test_one_runner_per_folder_and_a_killed_runner_leaves_no_stale_lock(tiny_pip
         assert validate.returncode == 0 and "job valid" in validate.stdout  # reading needs no lock
     finally:
         first.kill()  # SIGKILL: no code of the runner runs, only the OS releases its lock
-        first.wait()
-        first.stdout.close()
+        first.communicate()
     code, events = run(tmp_path)
     assert code == EXIT_DONE and events[0]["event"] == "started" and events[0]["step"] == 0
     assert protocol.read_result(tmp_path, protocol.read_job(tmp_path))["steps_done"] == 20
@@ -78,17 +60,16 @@ def test_blender_dying_mid_run_checkpoints_and_exits_cleanly(tiny_pipeline, tmp_
     checkpoint, as a cancel does, recorded in events.jsonl; no BrokenPipeError; Resume finishes it."""
     job_dir = tmp_path / "job"
     make_job(job_dir, "a letter kicking a ball", "K", settings=tiny_settings(tiny_pipeline))
-    with open(tmp_path / "stderr.txt", "w") as stderr:
-        proc = start_runner(job_dir, stderr)
-        read_until_step(proc, 2)
-        proc.stdout.close()
-        code = proc.wait(timeout=300)
-    errors = (tmp_path / "stderr.txt").read_text()
+    proc = held_run(job_dir, 2)
+    proc.stdout.close()  # while it holds at step 2; released, it finds nobody reading at step 3's event
+    (job_dir / protocol.RELEASE_FILE).touch()
+    errors = proc.stderr.read()
+    code = proc.wait()
     assert code == EXIT_CANCELLED and "Traceback" not in errors and "BrokenPipe" not in errors, errors
     logged = [protocol.parse_event(line) for line in (job_dir / protocol.EVENTS_FILE).read_text().splitlines()]
     assert logged[-1]["event"] == "cancelled" and logged[-1]["reason"] == "stdout closed"
     stopped = logged[-1]["step"]
-    assert 2 <= stopped < 20
+    assert stopped == 3
     assert torch.load(job_dir / protocol.CHECKPOINT_FILE, weights_only=True)["step"] == stopped
     code, events = run(job_dir, resume=True)
     assert code == EXIT_DONE and events[0]["step"] == stopped

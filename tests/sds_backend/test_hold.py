@@ -1,32 +1,17 @@
 """The runner's test hold (protocol.HOLD_ENV): a run held at a step stays there until it is released,
 cancelled or terminated, so the Blender tests can act at a known step instead of racing the steps."""
 import json
-import os
 import signal
-import subprocess
-import sys
 
 import pytest
 
 from sds_backend import protocol
 from sds_backend.jobs import make_job
 from sds_backend.runner import EXIT_BAD_JOB, EXIT_CANCELLED, EXIT_DONE
-from tests.sds_backend.test_backend import ROOT, run, tiny_settings
+from tests.sds_backend.test_backend import held_run, run, tiny_settings
 
 STEPS, HOLD = 4, 2
 FEW = {"steps": STEPS, "motion_only_steps": 2, "checkpoint_every": 1, "preview_every": STEPS, "frames": 4}
-
-
-def held_run(job_dir):
-    """`python -m sds_backend run` held at step HOLD, once it says so on stderr."""
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {protocol.HOLD_ENV: str(HOLD)}
-    proc = subprocess.Popen([sys.executable, "-m", "sds_backend", "run", str(job_dir)], cwd=ROOT, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    for line in proc.stderr:  # blocks until the runner holds; ends (and the test fails) if it never does
-        if line.startswith(f"holding at step {HOLD} until"):
-            return proc
-    proc.wait()
-    pytest.fail(f"the run never held (exit code {proc.returncode})")
 
 
 def finish(proc) -> tuple[int, list[dict]]:
@@ -41,7 +26,7 @@ def job_dir(tiny_pipeline, tmp_path):
 
 
 def test_a_held_run_goes_on_when_released(job_dir):
-    proc = held_run(job_dir)
+    proc = held_run(job_dir, HOLD)
     (job_dir / protocol.RELEASE_FILE).touch()
     code, events = finish(proc)
     assert code == EXIT_DONE
@@ -50,7 +35,7 @@ def test_a_held_run_goes_on_when_released(job_dir):
 
 @pytest.mark.parametrize("how", ["cancel file", "SIGTERM"])
 def test_a_held_run_cancelled_stops_at_the_step_it_holds(job_dir, how):
-    proc = held_run(job_dir)
+    proc = held_run(job_dir, HOLD)
     if how == "SIGTERM":
         proc.send_signal(signal.SIGTERM)
     else:
