@@ -91,7 +91,8 @@ def test_a_leaf_part_turned_a_quarter_keeps_its_rigid_core_where_the_linear_turn
     assert np.median(lengthened) > 1.7  # the linearized turn: √(1 + (π/2)²) ≈ 1.86 where rigid
     # and the arm really turned: its core's edges point a quarter turn round
     before, after = k.co[b] - k.co[a], turned[b] - turned[a]
-    turn = np.arctan2(np.cross(before, after), np.einsum("nd,nd->n", before, after))
+    cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
+    turn = np.arctan2(cross, np.einsum("nd,nd->n", before, after))
     np.testing.assert_allclose(abs(np.median(turn)), np.pi / 2, atol=0.02)
 
 
