@@ -62,9 +62,11 @@ def text_object(body: str = "K", font=None, name: str = "Text"):
     return obj
 
 
-# The longest a job may go without a new event (or a change of state) before a wait gives up: the
-# backend's start (torch, the model) is its longest silence, and make test's other lane shares the cores
-STALL_S = 300.0
+# The longest a job may go without a new event (or a change of state) before a wait gives up. The
+# backend's start (torch, then the model: about 20 s of CPU) is its longest silence, and the backend
+# runs at niceness 10: behind make test's other lane and a busy neighbour it got a tenth of a core
+# here (the start took over 3 minutes), so the bound leaves room for half that share again.
+STALL_S = 600.0
 
 
 def run_until(tasks, done, stall_s=STALL_S) -> list[float]:
