@@ -28,15 +28,26 @@ def held_parts(letter) -> list[str]:
     return [part.name for part in letter.parts if part.hold]
 
 
+def stored_basis(obj) -> StoredBasis:
+    return StoredBasis.from_record(obj.modal_letter["basis"])
+
+
+def held_point_core(obj, stored: StoredBasis, rest=None) -> np.ndarray:
+    """Which of the curve's Bézier points lie in a held part's core (its handles go with it), from
+    the Basis key's points (`rest`, (3, n, 2), read here unless given)."""
+    rest = key_points(obj.data.shape_keys.reference_key)[:, :, :2] if rest is None else rest
+    return held_core(stored.weights_at(rest[0]), stored.part_names, held_parts(obj.modal_letter))
+
+
 def hold_of_letter(obj, stored: StoredBasis | None = None) -> Hold | None:
     """The letter's held parts as a projection (`modal_core.drive.hold`) on what its keys play; None
     when nothing is held."""
     held = held_parts(obj.modal_letter)
     if not held:
         return None
-    stored = stored or StoredBasis.from_record(obj.modal_letter["basis"])
+    stored = stored or stored_basis(obj)
     rest, offsets = mode_key_offsets(obj, stored)
-    core = held_core(stored.weights_at(rest[0]), stored.part_names, held)  # a point's handles go with it
+    core = held_point_core(obj, stored, rest)
     return hold_of(offsets.reshape(-1, 2, offsets.shape[-1]), np.tile(core, 3), held)
 
 
@@ -79,7 +90,7 @@ def frames_per_second() -> float:
     return render.fps / render.fps_base
 
 
-def strike_of(obj, settings=None, delay: float | None = None) -> Strike:
+def strike_of(obj, settings=None, delay: float | None = None, stored: StoredBasis | None = None) -> Strike:
     """The letter struck as `settings` say (a Strike settings group: its own unless given), every
     strike late by `delay` frames (its own: a title's stagger, its Offset × its Loop, to the nearest
     frame, so that every strike lands on a frame), its held parts kept still and its strokes as drawn
@@ -88,7 +99,7 @@ def strike_of(obj, settings=None, delay: float | None = None) -> Strike:
     letter = obj.modal_letter
     settings = settings or letter.strike
     delay = round(letter.offset * letter.loop_frames) if delay is None else delay
-    stored = StoredBasis.from_record(letter["basis"])
+    stored = stored or stored_basis(obj)
     return strike(stored.modes, [f + delay for f in strike_frames(settings.frames)], settings.pitch,
                   settings.damping, frames_per_second(), settings.strength, hold=hold_of_letter(obj, stored),
                   check=stroke_check(obj, stored))
@@ -112,12 +123,13 @@ def once_of(letter, hold: Hold | None = None) -> Once:
                           letter.loop_frames, once.easing)
 
 
-def motion_of(obj) -> Motion:
-    """The letter's drive (its Drive kind) on its timeline, held parts kept still: what its keys play."""
+def motion_of(obj, stored: StoredBasis | None = None) -> Motion:
+    """The letter's drive (its Drive kind) on its timeline, held parts kept still: what its keys play.
+    `stored`: its basis, if the caller has read it already."""
     letter = obj.modal_letter
     if letter.drive_kind == 'STRIKE':
-        return strike_of(obj)
-    hold = hold_of_letter(obj)
+        return strike_of(obj, stored=stored)
+    hold = hold_of_letter(obj, stored)
     if letter.drive_kind == 'ONCE':
         return once_of(letter, hold)
     return drive_of(letter, hold).on_timeline(drive_start(letter), letter.loop_frames)
@@ -153,7 +165,7 @@ def turns_of(obj, stored: StoredBasis | None = None) -> Turns | None:
         if spins:
             raise ValueError("a spin needs Real Turns: switch it on in the Drive panel")
         return None
-    stored = stored or StoredBasis.from_record(letter["basis"])
+    stored = stored or stored_basis(obj)
     joined = sorted(set(spins) - set(stored.separate_parts()))
     if joined:
         raise ValueError(f"{', '.join(map(repr, joined))} {'is' if len(joined) == 1 else 'are'} joined to another "
@@ -161,11 +173,6 @@ def turns_of(obj, stored: StoredBasis | None = None) -> Turns | None:
     rates = stored.turn_rates()
     modes = tuple(m for m, mode in enumerate(letter.modes) if mode.kind == "rotate" and mode.layer == "rigid")
     return Turns(modes, tuple(float(rates[m]) for m in modes), tuple(spins.get(letter.modes[m].part, 0) for m in modes))
-
-
-def separate_parts(obj) -> list[str]:
-    """The letter's parts that are pieces of their own: the ones that may spin."""
-    return StoredBasis.from_record(obj.modal_letter["basis"]).separate_parts()
 
 
 def turn_key_name(mode) -> str:
@@ -177,10 +184,11 @@ def _ensure_turn_keys(obj, keys: Keys) -> None:
     rotate key's slider range wide enough for the sine it plays."""
     shape_keys = obj.data.shape_keys
     rest = key_points(shape_keys.reference_key)
+    reaches = keys.slider_reach()
     for i, m in enumerate(keys.turned):
         mode = obj.modal_letter.modes[m]
         rotate = shape_keys.key_blocks[mode.key]
-        reach = keys.slider_reach()[m]
+        reach = reaches[m]
         rotate.slider_min, rotate.slider_max = min(rotate.slider_min, -reach), max(rotate.slider_max, reach)
         if shape_keys.key_blocks.get(turn_key_name(mode)) is None:
             offsets = key_points(rotate) - rest
@@ -192,9 +200,14 @@ def _ensure_turn_keys(obj, keys: Keys) -> None:
                 block.data.foreach_set(attr, turned[a].ravel())
 
 
-def keys_of(obj) -> Keys:
-    letter = obj.modal_letter
-    return Keys(key_units(letter), turns_of(obj))
+def keys_of(obj, stored: StoredBasis | None = None) -> Keys:
+    return Keys(key_units(obj.modal_letter), turns_of(obj, stored))
+
+
+def keys_and_motion(obj) -> tuple[Keys, Motion]:
+    """The letter's keys and what they play, from one reading of its stored basis."""
+    stored = stored_basis(obj)
+    return keys_of(obj, stored), motion_of(obj, stored)
 
 
 def _key_blocks(obj):
@@ -269,8 +282,10 @@ def write_drivers(obj, motion: Motion | None = None) -> None:
     """One driver per key the drive plays (`motion`, or the letter's own): its slider value as a
     simple expression of `frame` and the motion's shared variables. A turn key that no longer turns
     is left at rest, undriven. ValueError, before anything is written, for settings that cannot play."""
-    keys = keys_of(obj)
-    motion = motion or motion_of(obj)
+    if motion is None:
+        keys, motion = keys_and_motion(obj)
+    else:
+        keys = keys_of(obj)
     expressions = keys.expressions(motion)
     variables = shared_variables(motion)
     REFUSED.pop(obj.session_uid, None)
@@ -295,7 +310,8 @@ def drive_problem(obj) -> str | None:
     """Why the letter's drive settings cannot play (a spin on a joined part, an expression past
     Blender's length), with what to do; None when they can."""
     try:
-        keys_of(obj).expressions(motion_of(obj))
+        keys, motion = keys_and_motion(obj)
+        keys.expressions(motion)
     except ValueError as exc:
         return f"'{obj.name}': {exc}"
     return None
@@ -368,7 +384,7 @@ def bake(obj) -> np.ndarray:
     """Replace the drivers by keyframes on every frame the motion spans (the frames keyed): a loop's
     repeated by a Cycles modifier, a once-action's and a strike's holding their first pose before
     and their last after."""
-    keys, motion = keys_of(obj), motion_of(obj)
+    keys, motion = keys_and_motion(obj)
     frames = span_frames(motion)
     values = keys.values(motion, frames)
     _ensure_turn_keys(obj, keys)

@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from ..modal_core.blender_side.stored import StoredBasis
-from ..modal_core.drive.hold import held_core
 from ..modal_core.drive.periodic import HARMONICS, Drive
 from ..modal_core.geometry.outline import CanvasTransform
 from ..sds_backend import protocol
@@ -72,7 +71,7 @@ def job_settings(letter, *, steps: int, seed: int, frames: int, frozen_shape: bo
         "device": device, "prior": {"kind": "diffusion", "model": model, "allow_download": allow_download},
         # the letter's directions: what the backend renders is what Blender will play
         "drive": "once" if letter.drive_kind == 'ONCE' else "loop",
-        "hold": [part.name for part in letter.parts if part.hold], "turns": letter.real_turns,
+        "hold": animation.held_parts(letter), "turns": letter.real_turns,
         "spins": [part.spin for part in letter.parts] if any(part.spin for part in letter.parts) else [],
     }
 
@@ -111,8 +110,7 @@ def job_for(obj, caption: str, settings: dict) -> dict:
     moved = [stored.transform.to_canvas(key_points(key.key_blocks[m.key])[attributes, points, :2])
              for m in letter.modes]
     bounds = np.cumsum([0, *(3 * n for n in counts)])
-    held = animation.held_parts(letter)
-    core = held_core(stored.weights_at(key_points(key.reference_key)[0, :, :2]), stored.part_names, held)
+    core = animation.held_point_core(obj, stored) if animation.held_parts(letter) else None
     try:
         return protocol.new_job(
             caption=caption, letter=letter.letter,
@@ -123,7 +121,7 @@ def job_for(obj, caption: str, settings: dict) -> dict:
             point_parts=stored.point_parts[points].tolist(),
             part_names=list(stored.part_names), settings=settings,
             amplitude_map=stored.amplitude_map.tolist(),
-            hold_core=core[points].tolist() if held else None,  # a handle goes with its point
+            hold_core=None if core is None else core[points].tolist(),  # a handle goes with its point
             turn_rates=stored.turn_rates().tolist() if letter.real_turns else None)
     except protocol.ProtocolError as exc:
         raise PromptError(str(exc)) from exc
@@ -184,7 +182,7 @@ def _drive_written(letter, settings: dict, result: dict) -> list[tuple]:
     last frame the pose, one frame of Blender's per frame of the backend's) to its end pose."""
     if settings["drive"] != "once":
         return [(letter, "drive_kind", 'LOOP', "settings.drive")]
-    units = np.asarray(letter["basis"]["key_units"], float)
+    units = animation.key_units(letter)
     return [(letter, "drive_kind", 'ONCE', "settings.drive"), (letter.once, "action", 'EXIT', "settings.drive"),
             (letter.once, "easing", 'SMOOTH', "settings.drive"),
             (letter.once, "length", settings["frames"] - 1, "settings.frames"),

@@ -160,13 +160,15 @@ class MKT_PT_modes(_IntactSubpanel, bpy.types.Panel):
         row.prop(letter, "show_parts", toggle=True, icon='COLOR')
         row.operator("mkt.reset_modes", icon='LOOP_BACK')
         held = [part.name for part in letter.parts if part.hold]
+        # read once a draw, and only while a spin can be set
+        spinnable = animation.stored_basis(obj).separate_parts() if letter.real_turns else []
         for label, icon, modes, part in _part_groups(letter):
             box = self.layout.box()
             row = box.row(align=True)
             row.label(text=label, icon=icon)
             if part is not None:
                 row.prop(part, "hold", text="Hold", toggle=True, icon='PINNED' if part.hold else 'UNPINNED')
-                if letter.real_turns and (part.spin or part.name in animation.separate_parts(obj)):
+                if letter.real_turns and (part.spin or part.name in spinnable):
                     row.prop(part, "spin")
             elif held:
                 row.label(text="still: a part is held", icon='PINNED')

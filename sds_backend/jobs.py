@@ -8,7 +8,6 @@ from modal_core.drive.turns import turn_rates
 from modal_core.geometry.glyph import load_glyph
 from modal_core.geometry.typefaces import default_font
 from modal_core.modes.basis import BasisOptions, compute_basis
-from modal_core.modes.interpolate import interpolation_matrix
 
 from .protocol import merge_settings, new_job, write_job
 
@@ -21,7 +20,7 @@ def job_from_basis(basis, caption: str, settings: dict | None = None) -> dict:
     points = np.vstack(contours)
     displacements = np.moveaxis(basis.at_points(points), 2, 0)  # [M, Q, 2]
     merged = merge_settings(settings)
-    weights = (interpolation_matrix(basis.mesh.vertices, basis.mesh.triangles, points) @ basis.partition.blend.T).T
+    weights = basis.blend_at(points)
     known = [name for name in merged["hold"] if name in basis.partition.names]  # the protocol names the others
     hold = held_core(weights, basis.partition.names, known).tolist() if merged["hold"] else None
     rates = turn_rates(basis.mesh.vertices, basis.partition.blend, basis.fields, basis.modes,

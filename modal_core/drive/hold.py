@@ -7,8 +7,9 @@ its joint band, where it must give a little for the free parts to turn) stays wh
 Modes that share one time function (a periodic drive's phase group, a once-drive's pose ramp) can
 cancel each other, so the constraint is a projection within each such group, never a penalty:
 in a group's amplitude space (n modes), the held cores' displacement is ‖C a‖ (C: the modes'
-mass-weighted displacement on the cores, read as an RMS over the cores) and the motion's own size
-is ‖a‖_G (G = ΦᵀMΦ, RMS over the letter). The generalized eigenvectors of CᵀC v = σ² G v split
+displacement of the core's control points, read as an RMS over them) and the motion's own size
+is ‖a‖_G (G = ΦᵀΦ / K, the RMS over all K control points: what the shape keys play, so the
+curve's smoothing along the outline is counted). The generalized eigenvectors of CᵀC v = σ² G v split
 the group into directions that move the cores by more than HOLD_TOLERANCE of their own size
 (σ > HOLD_TOLERANCE: the held part's own modes, the whole-letter bend) and the ones that move them
 less (the free parts' hinges and bends, whose blend tails barely reach the cores). The projection
@@ -30,8 +31,8 @@ HOLD_TOLERANCE = 0.02  # core RMS per letter RMS a kept direction may have (the 
 
 @dataclass(frozen=True)
 class Hold:
-    """The held cores' displacement per mode: ‖footprint @ a‖ is their mass-weighted RMS
-    displacement for amplitudes a; `gram` the modes' mass-weighted inner products over the letter."""
+    """The held cores' displacement per mode: ‖footprint @ a‖ is their RMS displacement for
+    amplitudes a; `gram` the modes' inner products over every control point (a·gram·a the RMS²)."""
     footprint: np.ndarray  # (R, n_modes)
     gram: np.ndarray  # (n_modes, n_modes)
     held: tuple[str, ...] = ()  # the held parts' names (their rigid modes are what the joints hinge on)

@@ -136,6 +136,11 @@ class ModalBasis:
         per_vertex = self.fields.reshape(-1, 2, self.n_modes)
         return np.stack([W @ per_vertex[:, d, :] for d in range(2)], axis=1)
 
+    def blend_at(self, points: np.ndarray) -> np.ndarray:
+        """Each part's blend weight (P, Q) at canvas points."""
+        W = interpolation_matrix(self.mesh.vertices, self.mesh.triangles, points)
+        return (W @ self.partition.blend.T).T
+
     def at_source_points(self, points: np.ndarray) -> np.ndarray:
         """Mode displacements at points in source units (font/Blender), in source units per unit α."""
         disp = self.at_points(self.transform.to_canvas(points))

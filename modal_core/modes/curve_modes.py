@@ -22,7 +22,7 @@ from ..drive.timeline import key_units
 from ..geometry.outline import CanvasTransform, Outline
 from ..geometry.subdivide import ELEMENT_FRACTION, control_polygon_length, element_size, subdivide_to_length
 from .basis import BasisOptions, ModalBasis, compute_basis
-from .interpolate import FLAT, interpolation_matrix, spread_pinv, windowed_moments
+from .interpolate import FLAT, spread_pinv, windowed_moments
 from .joints import rigid_motion
 
 SMOOTHING = 5.0  # Gaussian σ along the contour, in mesh elements (3: mean E 16° over the bank, 7: 6° but Articulated −12 % and strokes change more)
@@ -89,8 +89,7 @@ def bezier_displacements(basis: ModalBasis, outline: Outline, smoothing: float =
             # the fit overshoots a blend's ramp (1.02 beside a joint) and its Gaussian tails keep it a
             # hair off 1 everywhere: a smoothstep of it, clipped, is exactly 1 wherever the part is
             # rigid and still smooth (C¹) where the ramp meets it; renormalized, a partition of unity
-            fitted = np.clip(fit @ (interpolation_matrix(basis.mesh.vertices, basis.mesh.triangles, canvas)
-                                    @ basis.partition.blend.T), 0.0, 1.0)  # (n, P)
+            fitted = np.clip(fit @ basis.blend_at(canvas).T, 0.0, 1.0)  # (n, P)
             weight = fitted * fitted * (3.0 - 2.0 * fitted)
             weight /= weight.sum(axis=1, keepdims=True)
             vx, vy, turn = motions.T
