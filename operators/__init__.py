@@ -1,8 +1,8 @@
 """Blender operators: thin glue that validates, calls modal_core, and writes results.
 
 `properties` (the data a .blend keeps) registers first, then the preferences and the operators;
-`tasks` (the running backend jobs and their timer) last, and it goes first on the way out, so no
-process outlives the extension.
+`tasks` (the running backend jobs and their timer) last, and it goes first on the way out, then
+the solver processes (`modes`), so no process outlives the extension.
 """
 import bpy
 
@@ -31,6 +31,7 @@ def register():
 
 def unregister():
     tasks.unregister()
+    modes.unregister()
     export.unregister()
     animation.unregister()
     for cls in reversed(classes):

@@ -383,6 +383,9 @@ def _ensure_fcurve(key, data_path):
 
 
 def is_driven(obj) -> bool:
+    key = obj.data.shape_keys
+    if key is None or key.animation_data is None or not len(key.animation_data.drivers):
+        return False  # asked at every drive setting written (`refresh_drivers`): the common answer first
     key, paths = _value_paths(obj)
     return key is not None and key.animation_data is not None and \
         any(key.animation_data.drivers.find(path) for path in paths)

@@ -11,7 +11,7 @@ from ..modal_core.drive.periodic import phase_groups
 from ..modal_core.drive.presets import MAX_STRENGTH, PRESETS, preset_drive
 from . import animation
 from .letter import letter_matches_basis, stroke_check
-from .modes import ModalCurveOperator, modal_object
+from .curve_operator import ModalCurveOperator, modal_object
 from .properties import preset_items
 from .title import TITLE_DRIVE, drive_fingerprint, is_overridden
 

@@ -7,21 +7,20 @@ outline is the one Blender itself draws (`to_curve`), so every font works, the b
 and a title's glyphs stand where Blender laid them out.
 """
 import os
-import warnings
 from contextlib import contextmanager
 
 import bpy
 import numpy as np
-import shapely
 
 from ..modal_core.blender_side.curve_check import CurveState, basis_problem, curve_record
 from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.drive.timeline import slider_ranges
 from ..modal_core.errors import TitleError
-from ..modal_core.geometry.outline import Outline, fill_rule_like
+from ..modal_core.geometry.outline import Outline
 from ..modal_core.metrics.smoothness import StrokeCheck
 from ..modal_core.modes.curve_modes import ModalCurve
 from ..modal_core.title import GlyphCluster, glyph_clusters, splines_by_cluster
+from ..modal_core.title.solving import GlyphSource
 
 # A Unicode noncharacter: no font maps it, so Blender draws what the font draws for a missing glyph.
 NONCHARACTER = "\uffff"
@@ -75,10 +74,12 @@ def _font_problem(text) -> str | None:
     return None
 
 
-def text_glyphs(text, depsgraph) -> list[tuple[GlyphCluster, Outline]]:
-    """Each glyph of the text and its outline, where Blender lays it out (text boxes, alignment,
-    kerning and spacing kept), in the text object's local space; checked for ink and for glyphs
-    the font lacks. One glyph is a single letter, more a title."""
+def text_glyphs(text, depsgraph) -> list[tuple[GlyphCluster, GlyphSource]]:
+    """Each glyph of the text, what Blender draws for it where it lays it out (text boxes,
+    alignment, kerning and spacing kept; the outline in the text object's local space, and its
+    fill's faces), checked for ink and for glyphs the font lacks. One glyph is a single letter,
+    more a title. Reading the fill rule where contours overlap is left to solving
+    (`solving.read_outline`), which runs outside the interface."""
     problem = _font_problem(text)
     if problem:
         raise LetterError(problem)
@@ -113,13 +114,8 @@ def text_glyphs(text, depsgraph) -> list[tuple[GlyphCluster, Outline]]:
         outline = Outline.from_bezier_points(
             own, fill_rule=BLENDER_FILL_RULE,
             source={"font": text.data.font.filepath, "char": cluster.letter})
-        # where contours overlap (the built-in font's Q, Ж, €, Σ…) read them as Blender's fill drew them,
-        # or as the font means them where that drawing pinches the ink to nothing
-        fill_rule, redrawn = fill_rule_like(outline, shapely.union_all([ink[i] for i in cluster.indices if i in ink]))
-        if redrawn:
-            warnings.warn(f"Blender draws {where} in this font with holes or gaps where its contours overlap; "
-                          "the modes treat the overlaps as ink, as the font means them", stacklevel=2)
-        glyphs.append((cluster, Outline(outline.contours, fill_rule, outline.source)))
+        glyphs.append((cluster, GlyphSource(cluster.letter, where, outline,
+                                            [faces for i in cluster.indices for faces in ink.get(i, [])])))
     if not glyphs:
         raise LetterError("No character of the text draws ink in this font: type letters with a visible shape")
     return glyphs
@@ -147,7 +143,8 @@ def _probe(text, per_character: bool = False, **settings):
 
 
 def _drawn_ink(probe) -> dict:
-    """The region Blender's own fill covers for each character (by material index) of a flat probe."""
+    """The faces Blender's own fill draws for each character (by material index) of a flat probe:
+    per character, the corners of its faces, (F, k, 2) per face size k (the fill: mostly triangles)."""
     mesh = probe.to_mesh()
     corners = np.empty(3 * len(mesh.vertices))
     mesh.vertices.foreach_get("co", corners)
@@ -160,12 +157,12 @@ def _drawn_ink(probe) -> dict:
     mesh.polygons.foreach_get("material_index", materials)
     probe.to_mesh_clear()
     faces: dict[int, list] = {}
-    for size in np.unique(sizes[sizes >= 3]):  # the faces of one size at once (the fill: mostly triangles)
+    for size in np.unique(sizes[sizes >= 3]):
         chosen = np.flatnonzero(sizes == size)
-        polygons = shapely.polygons(corners[loop_vertices[starts[chosen, None] + np.arange(size)]])
+        polygons = corners[loop_vertices[starts[chosen, None] + np.arange(size)]]
         for character in np.unique(materials[chosen]):
             faces.setdefault(int(character), []).append(polygons[materials[chosen] == character])
-    return {character: shapely.union_all(np.concatenate(polygons)) for character, polygons in faces.items()}
+    return faces
 
 
 def _is_placeholder(splines, placeholder) -> bool:

@@ -2,18 +2,19 @@
 runs); reset the sliders."""
 import time
 import traceback
-import warnings
 
 import bpy
 
-from ..modal_core.blender_side.stored import StoredBasis
 from ..modal_core.errors import ModalCoreError
 from ..modal_core.geometry.subdivide import resolution_after
-from ..modal_core.title import glyph_curves
+from ..modal_core.title import ModeCache
+from ..modal_core.title.solver_pool import SolverLost, SolverPool
+from ..modal_core.title.solving import solve_glyph
 from . import animation, live_text, tasks
-from .letter import (OUTDATED, LetterError, is_modal_curve, letter_matches_basis, made_from, make_modal_letter,
-                     remove_made, remove_made_from, remove_modal_object, text_glyphs, uneditable)
-from .title import making_title, rename_title
+from .curve_operator import ModalCurveOperator
+from .letter import (LetterError, is_modal_curve, made_from, make_modal_letter, remove_made, remove_made_from,
+                     remove_modal_object, text_glyphs, uneditable)
+from .title import making_title, remove_title, rename_title
 
 
 def source_text(obj):
@@ -23,75 +24,46 @@ def source_text(obj):
     return obj.modal_letter.source if is_modal_curve(obj) else obj
 
 
-def modal_object(context):
-    obj = context.active_object
-    return obj if is_modal_curve(obj) else None
-
-
-NOT_MODAL = "Select a curve made by Compute Modes"
-
-
-def has_current_basis(obj) -> bool:
-    return StoredBasis.is_current(obj.modal_letter.get("basis"))
-
-
-class ModalCurveOperator:
-    """Shared poll: operators that act on the active modal curve, when each of `checks` — pairs of
-    test(obj) and the message (with {name}) that says why not — passes."""
-    bl_options = {'REGISTER', 'UNDO'}
-    checks = ()
-
-    @classmethod
-    def poll(cls, context):
-        obj = modal_object(context)
-        if obj is None:
-            cls.poll_message_set(NOT_MODAL)
-            return False
-        reason = uneditable(obj)
-        if reason:  # what an operator wrote there would be gone after save and reload
-            cls.poll_message_set(reason)
-            return False
-        for test, message in ((has_current_basis, OUTDATED), *cls.checks):
-            if not test(obj):
-                cls.poll_message_set(message.format(name=obj.name))
-                return False
-        return True
-
-    def execute(self, context):
-        """Check the curve first, then `apply` it: nothing is written to a curve that is linked or no
-        longer matches its basis."""
-        obj = modal_object(context)
-        if self.refused(obj):
-            return {'CANCELLED'}
-        return self.apply(context, obj)
-
-    def refused(self, obj) -> bool:
-        """Whether `obj` is linked, or no longer matches its stored basis (a shape key deleted, renamed
-        or moved, its points edited, its record damaged), reported with what to do. Every execute
-        asks first, before it writes anything."""
-        problem = uneditable(obj) or letter_matches_basis(obj)
-        if problem:
-            self.report({'ERROR'}, problem)
-        return problem is not None
-
-
 def resolution_settings(text) -> dict:
     """The text's curve resolutions that are set (0: the preview's)."""
     return {setting: getattr(text.data, setting) for setting in ("resolution_u", "render_resolution_u")
             if getattr(text.data, setting)}
 
 
-def _solved(outline, letter: str, text_settings: dict):
-    """The glyph's curve (solved, or from the shape cache: `live_text.MODE_CACHE.solved` says which)
-    with its stroke rates measured, the curve settings it takes, and the warnings on the way."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        [curve] = glyph_curves([outline], [letter], live_text.MODE_CACHE)
-        curve.stroke_rates()  # measured before anything is removed or made, as every record's is
+def _solved(source, text_settings: dict, solved=None):
+    """The glyph's curve with its stroke rates measured, whether it was solved now (or came from
+    the shape cache), the curve settings it takes, and the warnings on the way. `solved`: the
+    `SolvedGlyph` a solver process gave; else it is solved here."""
+    curve = live_text.MODE_CACHE.find(source.outline, source.letter) if solved is None else None
+    found = curve is not None
+    if not found:
+        solved = solved or solve_glyph(source)
+        curve = solved.curve
+        live_text.MODE_CACHE.put(source.outline, source.letter, curve)
     # Fewer samples per (shorter, subdivided) segment keep the drawing as fine as the text's and a
     # frame change cheap.
-    resolutions = {setting: resolution_after(outline, curve.outline, value) for setting, value in text_settings.items()}
-    return curve, resolutions, [str(warning.message) for warning in caught]
+    resolutions = {setting: resolution_after(source.outline, curve.outline, value)
+                   for setting, value in text_settings.items()}
+    return curve, not found, resolutions, [] if found else solved.warnings
+
+
+def solvers() -> SolverPool:
+    """The warm solver processes (started by the first title's Compute Modes)."""
+    global _SOLVERS
+    if _SOLVERS is None:
+        _SOLVERS = SolverPool()
+    return _SOLVERS
+
+
+_SOLVERS: SolverPool | None = None
+
+
+def unregister():
+    """The solver processes end with the extension (a glyph they hold is answered first)."""
+    global _SOLVERS
+    if _SOLVERS is not None:
+        _SOLVERS.close()
+        _SOLVERS = None
 
 
 def _show(context, text, active, made) -> None:
@@ -107,7 +79,10 @@ def _show(context, text, active, made) -> None:
 
 class TitleCompute:
     """Compute Modes on a title in steps, one glyph each: solve every glyph (or take it from the
-    shape cache), then make each. The scene changes only once every glyph is solved; the new title is
+    shape cache), then make each. The solver processes (`solvers`) take every glyph at once and
+    solve them side by side while the interface goes on; a step takes the next glyph's answer in
+    reading order, and a tick only the answers already there. Where no solver process can start,
+    the glyphs are solved here, a step each. The scene changes only once every glyph is solved; the new title is
     made beside the earlier one, under a name of its own, and takes the earlier one's place and name in
     its last step. A cancel or a failure removes what was made and leaves the earlier title as it was.
     The extension's timer runs a few steps per tick (`tasks.tick`); background mode, which has no
@@ -118,11 +93,54 @@ class TitleCompute:
         self.uid, self.name = text.session_uid, text.name
         self.glyphs = glyphs
         self.text_settings = resolution_settings(text)
-        self.steps_done, self.steps = 0, 2 * len(glyphs)  # a solve and a make per glyph
+        # a solve and a make per glyph, and where the earlier title played a drive, its replay
+        self.steps_done, self.steps = 0, (3 if live_text.plays(text) else 2) * len(glyphs)
         self.solved, self.warnings = 0, []
         self.status, self.message = tasks.RUNNING, ""
         self.started = time.perf_counter()
+        self._answers = self._ask()
         self._steps = self._run()
+
+    def _ask(self) -> list:
+        """Per glyph, the Future of a solver process's answer; None where the shape cache has it or
+        an earlier glyph of this title has the same shape (the L of HELLO, the second time)."""
+        pool, asked, answers = solvers(), ModeCache(), []
+        for position, (_, source) in enumerate(self.glyphs):
+            if any(cache.get(source.outline, source.letter) is not None for cache in (live_text.MODE_CACHE, asked)):
+                answers.append(None)
+            else:
+                asked.put(source.outline, source.letter, position)
+                answers.append(pool.submit(source))
+        return answers
+
+    def _answer(self, position: int):
+        """The glyph's `SolvedGlyph` from its solver process (waiting for it), None to look in the shape
+        cache or solve here; solved here too, with a warning, when no solver process could start."""
+        answer = self._answers[position]
+        if answer is None:
+            return None
+        try:
+            return answer.result()
+        except SolverLost:
+            problem = solvers().unavailable
+            if problem is None:
+                raise
+            if f"{problem}: solved in Blender instead" not in self.warnings:
+                self.warnings.append(f"{problem}: solved in Blender instead")
+            return None
+
+    def _ready(self) -> bool:
+        """Whether the next step can run without waiting for a solver process."""
+        if self.steps_done >= len(self.glyphs):
+            return True
+        answer = self._answers[self.steps_done]
+        return answer is None or answer.done()
+
+    def _forget(self) -> None:
+        """The glyphs still waiting for a solver process are not wanted any more."""
+        for answer in self._answers:
+            if answer is not None:
+                answer.cancel()
 
     @property
     def live(self) -> bool:
@@ -137,8 +155,9 @@ class TitleCompute:
         if not self.live:
             return self.message
         n = len(self.glyphs)
-        doing, i = ("Solving", self.steps_done) if self.steps_done < n else ("Making", self.steps_done - n)
-        return f"{doing} glyph {i + 1} of {n} ('{self.glyphs[i][0].letter}')"
+        phase, i = divmod(self.steps_done, n)
+        doing = ("Solving glyph", "Making glyph", "Playing the drive on glyph")[min(phase, 2)]
+        return f"{doing} {i + 1} of {n} ('{self.glyphs[i][0].letter}')"
 
     def _text(self):
         text = tasks.find_object(self.uid)
@@ -148,37 +167,45 @@ class TitleCompute:
 
     def _run(self):
         curves, resolutions = [], []
-        for cluster, outline in self.glyphs:
-            curve, curve_settings, caught = _solved(outline, cluster.letter, self.text_settings)
+        for position, (_, source) in enumerate(self.glyphs):
+            curve, solved, curve_settings, caught = _solved(source, self.text_settings, self._answer(position))
             curves.append(curve)
             resolutions.append(curve_settings)
             self.warnings += caught
-            self.solved += live_text.MODE_CACHE.solved
-            self.steps_done += 1
-            yield
+            self.solved += solved
+            yield from self._counted()
         context, text = bpy.context, self._text()
         earlier = made_from(text)  # stays until the new title is whole
         carried = live_text.carry_from(text)
         making = making_title(context, text, self.glyphs, curves, resolutions, f"{text.name} Modes (computing)")
-        made = []
+        made, notes = [], []
         try:
             for obj in making:
                 made.append(obj)
-                self.steps_done += 1
-                if self.steps_done < self.steps:
-                    yield
+                yield from self._counted()
         finally:
             making.close()  # a cancel or a failure at a yield: what it made goes
         active = made[0].modal_letter.title
+        try:
+            for _ in live_text.carry_onto(carried, active, made, notes) if carried is not None else ():
+                yield from self._counted()
+        except BaseException:  # a cancel or a failure while the drive plays again: the new title goes
+            remove_title(active.modal_title.collection)
+            raise
         rename_title(active, made, remove_made(earlier) or f"{text.name} Modes")
         _show(context, text, active, made)
-        notes = live_text.carry_onto(carried, active, made) if carried is not None else []
         active[live_text.NOTES] = notes
         self.warnings += [f"Not carried over: {note}" for note in notes]
         self.status = tasks.DONE
         self.message = (f"'{active.name}': {len(made)} glyphs, {sum(c.basis.n_modes for c in curves)} modes "
                         f"({''.join(cluster.letter for cluster, _ in self.glyphs)}), {self.solved} solved, "
                         f"{len(made) - self.solved} as before in {time.perf_counter() - self.started:.2f} s")
+
+    def _counted(self):
+        """A step done: the run pauses here, unless it was the last (which also puts the title in place)."""
+        self.steps_done += 1
+        if self.steps_done < self.steps:
+            yield
 
     def step(self) -> None:
         """One glyph solved or made (the last step also puts the title in place); raises what the step
@@ -188,29 +215,37 @@ class TitleCompute:
         except StopIteration:
             pass
         except (LetterError, ModalCoreError) as exc:
+            self._forget()
             self.status, self.message = tasks.FAILED, f"{exc}; nothing was made"
             raise
         except BaseException as exc:
+            self._forget()
             self.status, self.message = tasks.FAILED, f"Internal error ({type(exc).__name__}: {exc}); nothing was made"
             raise
 
     def update(self, budget_s: float = 0.05) -> bool:
-        """Steps until `budget_s` has passed (at least one), as a tick of the timer runs it; a failure
-        ends the run with its message (and prints it) rather than the timer. True: something changed."""
-        start = time.perf_counter()
-        while self.live and time.perf_counter() - start < budget_s:
+        """Steps while they fit in `budget_s` (the next is taken to last as long as the one before), as
+        a tick of the timer runs them, each only once its glyph's answer is there (a tick never waits
+        for a solver process); a failure ends the run with its message (and prints it) rather than
+        the timer. True: something changed."""
+        start, stepped, last = time.perf_counter(), False, 0.0
+        while self.live and self._ready():
+            if stepped and time.perf_counter() - start + last > budget_s:
+                break  # the next step, as long as the last one, would run past the budget
+            began, stepped = time.perf_counter(), True
             try:
                 self.step()
             except (LetterError, ModalCoreError):
                 print(f"Compute Modes, '{self.name}': {self.message}")
             except Exception:
                 traceback.print_exc()
+            last = time.perf_counter() - began
         if self.status == tasks.DONE:
             tasks.push_undo("Compute Modes")
             if self.warnings:  # no operator is left to report them: the panel shows them under the button
                 self.message += ". " + "; ".join(self.warnings)
                 print(f"Compute Modes, '{self.name}': {self.message}")
-        return True
+        return stepped
 
     def run(self) -> None:
         """Every step at once, raising what a step raises."""
@@ -219,6 +254,7 @@ class TitleCompute:
 
     def cancel(self) -> None:
         done = self.steps_done
+        self._forget()
         self._steps.close()  # the glyphs made so far go (`making_title`)
         self.status = tasks.CANCELLED
         self.message = f"Cancelled after {done} of {self.steps} steps; the scene is as it was"
@@ -263,16 +299,14 @@ class MKT_OT_compute_modes(bpy.types.Operator):
         start = time.perf_counter()
         text = source_text(context.active_object)
         try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                glyphs = text_glyphs(text, context.evaluated_depsgraph_get())
+            glyphs = text_glyphs(text, context.evaluated_depsgraph_get())
             if len(glyphs) == 1:
-                cluster, outline = glyphs[0]
-                curve, curve_settings, solving = _solved(outline, cluster.letter, resolution_settings(text))
+                cluster, source = glyphs[0]
+                curve, _, curve_settings, caught = _solved(source, resolution_settings(text))
         except (LetterError, ModalCoreError) as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
-        for warning in (*(str(w.message) for w in caught), *(solving if len(glyphs) == 1 else ())):
+        for warning in caught if len(glyphs) == 1 else ():
             self.report({'WARNING'}, warning)
         if len(glyphs) > 1:
             return self._title(title_compute(text, glyphs))

@@ -16,7 +16,7 @@ from bpy.props import BoolProperty, IntProperty, StringProperty
 from ..sds_backend import protocol
 from . import prompt_io, tasks
 from .backend import BackendError
-from .modes import ModalCurveOperator, modal_object
+from .curve_operator import ModalCurveOperator, modal_object
 from .preferences import MKT_Preferences, user_dir
 from .title import glyphs_of, title_of
 from .title_drive import TitleOperator

@@ -10,7 +10,7 @@ import bpy
 from mathutils import Euler, Vector
 
 from . import animation
-from .modes import ModalCurveOperator
+from .curve_operator import ModalCurveOperator
 
 CAMERA, LIGHT, INK, WORLD = "Modal Camera", "Modal Light", "Modal Ink", "Modal World"
 MARGIN = 1.4  # frame wider than the rest shape: the drive moves parts past it

@@ -34,6 +34,7 @@ from .title import TITLE_DRIVE, drive_fingerprint, glyphs_of, title_problem
 
 TICK = 0.1  # s between drains: progress looks live, and an idle tick costs well under a millisecond
 STEP_BUDGET = 0.05  # s of a tick's Compute Modes steps: the interface answers between them
+COMPUTE_TICK = 0.02  # s between ticks while a title's Compute Modes runs: events are handled in between
 LOG_FILE = "backend.log"  # the backend's stderr, in its job folder
 QUEUED, STARTING, RUNNING, CANCELLING, DONE, FAILED, CANCELLED = (
     "queued", "starting", "running", "cancelling", "done", "failed", "cancelled")
@@ -601,6 +602,8 @@ def tick() -> float | None:
             changed |= work.update(STEP_BUDGET)
     if changed:
         redraw()
+    if any(work.live for work in COMPUTES.values()):
+        return COMPUTE_TICK
     return TICK if _busy() else None
 
 

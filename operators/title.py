@@ -58,14 +58,19 @@ def making_title(context, text, glyphs, curves, overrides, name: str):
             made.append(obj)
             yield obj
     except BaseException:  # nothing half-made stays: the glyphs so far, the empty, the collection
-        for obj in list(collection.objects):
-            if obj.type == 'CURVE':
-                remove_modal_object(obj)
-            else:
-                bpy.data.objects.remove(obj)
-        bpy.data.collections.remove(collection)
+        remove_title(collection)
         raise
     return title, made
+
+
+def remove_title(collection) -> None:
+    """A title's collection with everything in it: its glyphs (curves and data), its empty."""
+    for obj in list(collection.objects):
+        if obj.type == 'CURVE':
+            remove_modal_object(obj)
+        else:
+            bpy.data.objects.remove(obj)
+    bpy.data.collections.remove(collection)
 
 
 def glyph_name(title_name: str, position: int, letter: str) -> str:

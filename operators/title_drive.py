@@ -140,6 +140,9 @@ class TitleOperator:
         return self.apply(context, title, glyphs_of(title))
 
 
+PRESET_FIELDS = ("preset", "seed", "strength", "stagger", "direction", "stagger_seed")  # what Apply to Title writes
+
+
 class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator):
     """Fill every glyph's drive with the preset, staggered through the title, and play it"""
     bl_idname = "mkt.apply_title_preset"
@@ -149,7 +152,7 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
     direction: EnumProperty(name="Direction", items=direction_items())
     stagger_seed: IntProperty(name="Order Seed", default=0, min=0, description="Seed of the random order")
 
-    FIELDS = ("preset", "seed", "strength", "stagger", "direction", "stagger_seed")
+    FIELDS = PRESET_FIELDS
 
     def invoke(self, context, event):
         settings = title_of(context.active_object).modal_title
@@ -158,21 +161,40 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
         return self.execute(context)
 
     def apply(self, context, title, glyphs):
-        settings = title.modal_title
-        for name in ("stagger", "strength"):
-            if not np.isfinite(getattr(self, name)):
-                self.report({'ERROR'}, f"'{title.name}': the title's {name.title()} is not a number: type one")
-                return {'CANCELLED'}
+        overridden = [obj.modal_letter.letter for obj in glyphs if is_overridden(obj)]
         try:
-            loop = title_loop(settings)
-            selection = Selection(title, glyphs)
+            steps = preset_steps(title, glyphs, {field: getattr(self, field) for field in self.FIELDS})
         except ValueError as problem:
             self.report({'ERROR'}, f"'{title.name}': {problem}")
             return {'CANCELLED'}
-        overridden = [obj.modal_letter.letter for obj in glyphs if is_overridden(obj)]
-        offsets = selection.offsets(stagger_offsets(len(glyphs), self.stagger, self.direction, self.stagger_seed))
+        for _ in steps:
+            pass
+        message = (f"{self.preset.title()} on '{title.name}' ({len(glyphs)} glyphs), stagger {self.stagger:g} "
+                   f"{self.direction.replace('_', ' ').lower()}")
+        if overridden:
+            message += f"; overwrote the edited drive of {', '.join(repr(g) for g in overridden)}"
+        self.report({'WARNING'} if overridden else {'INFO'}, message)
+        return {'FINISHED'}
+
+
+def preset_steps(title, glyphs, fields: dict):
+    """Apply to Title in steps: every glyph's drive filled with the preset of `fields` (preset, seed,
+    strength, stagger, direction, stagger_seed), staggered through the title, and played, a glyph a
+    step (a generator, so Compute Modes can replay a title's drive without holding the interface);
+    the title takes `fields` at the end. ValueError, before anything is written, for settings
+    that cannot play."""
+    settings = title.modal_title
+    for name in ("stagger", "strength"):
+        if not np.isfinite(fields[name]):
+            raise ValueError(f"the title's {name.title()} is not a number: type one")
+    loop = title_loop(settings)
+    selection = Selection(title, glyphs)
+    offsets = selection.offsets(stagger_offsets(len(glyphs), fields["stagger"], fields["direction"],
+                                                fields["stagger_seed"]))
+
+    def steps():
         for position, (obj, offset) in enumerate(zip(glyphs, offsets)):
-            fill_preset(obj, self.preset, self.seed, self.strength)
+            fill_preset(obj, fields["preset"], fields["seed"], fields["strength"])
             letter = obj.modal_letter
             set_loop(letter, loop, settings.tempo.enabled)
             letter.start_frame, letter.speed = settings.start_frame, settings.speed
@@ -183,14 +205,10 @@ class MKT_OT_apply_title_preset(PresetFields, TitleOperator, bpy.types.Operator)
             selection.write(obj, position)
             animation.write_drivers(obj)
             letter[TITLE_DRIVE] = drive_fingerprint(letter)
-        for field in self.FIELDS:
-            setattr(settings, field, getattr(self, field))
-        message = (f"{self.preset.title()} on '{title.name}' ({len(glyphs)} glyphs), stagger {self.stagger:g} "
-                   f"{self.direction.replace('_', ' ').lower()}")
-        if overridden:
-            message += f"; overwrote the edited drive of {', '.join(repr(g) for g in overridden)}"
-        self.report({'WARNING'} if overridden else {'INFO'}, message)
-        return {'FINISHED'}
+            yield obj
+        for field, value in fields.items():
+            setattr(settings, field, value)
+    return steps()
 
 
 STRIKE_FIELDS = ("frames", "pitch", "damping", "strength")
@@ -207,22 +225,36 @@ class MKT_OT_strike_title(TitleOperator, bpy.types.Operator):
 
     def apply(self, context, title, glyphs):
         settings = title.modal_title
-        try:  # every glyph's strike first: a refused one leaves the whole title as it was
-            if not np.isfinite(settings.stagger):
-                raise ValueError("the title's Stagger is not a number: type one")
-            loop = title_loop(settings)
-            selection = Selection(title, glyphs)
-            offsets = selection.offsets(stagger_offsets(len(glyphs), settings.stagger, settings.direction,
-                                                        settings.stagger_seed))
-            strikes = [animation.strike_of(obj, settings.strike, round(offset * loop))
-                       for obj, offset in zip(glyphs, offsets)]
-            for obj, struck in zip(glyphs, strikes):
-                if not self.bake:
-                    animation.keys_of(obj).expressions(selection.trial(struck))
+        try:
+            steps = strike_steps(title, glyphs, self.bake)
         except ValueError as problem:
             self.report({'ERROR'}, f"'{title.name}': {problem}")
             return {'CANCELLED'}
-        for position, (obj, offset, struck) in enumerate(zip(glyphs, offsets, strikes)):
+        for _ in steps:
+            pass
+        self.report({'INFO'}, f"Struck '{title.name}' ({len(glyphs)} glyphs) at frames {settings.strike.frames}, "
+                              f"stagger {settings.stagger:g} {settings.direction.replace('_', ' ').lower()}")
+        return {'FINISHED'}
+
+
+def strike_steps(title, glyphs, bake: bool = False):
+    """Strike Title in steps: every glyph struck as the title's Strike settings say, each later by its
+    stagger, and played (or baked), a glyph a step (a generator). ValueError, before anything is
+    written, where any glyph's strike cannot play."""
+    settings = title.modal_title
+    if not np.isfinite(settings.stagger):
+        raise ValueError("the title's Stagger is not a number: type one")
+    loop = title_loop(settings)
+    selection = Selection(title, glyphs)
+    offsets = selection.offsets(stagger_offsets(len(glyphs), settings.stagger, settings.direction,
+                                                settings.stagger_seed))
+    strikes = [animation.strike_of(obj, settings.strike, round(offset * loop)) for obj, offset in zip(glyphs, offsets)]
+    for obj, struck in zip(glyphs, strikes):
+        if not bake:
+            animation.keys_of(obj).expressions(selection.trial(struck))
+
+    def steps():
+        for position, (obj, offset) in enumerate(zip(glyphs, offsets)):
             animation.stop(obj)  # drivers off first, so the settings written do not rewrite them at every field
             letter = obj.modal_letter
             letter.drive_kind = 'STRIKE'
@@ -231,14 +263,13 @@ class MKT_OT_strike_title(TitleOperator, bpy.types.Operator):
             set_loop(letter, loop, settings.tempo.enabled)
             letter.offset = float(offset)
             selection.write(obj, position)
-            if self.bake:
+            if bake:
                 animation.bake(obj)
             else:
                 animation.write_drivers(obj)
             letter[TITLE_DRIVE] = drive_fingerprint(letter)
-        self.report({'INFO'}, f"Struck '{title.name}' ({len(glyphs)} glyphs) at frames {settings.strike.frames}, "
-                              f"stagger {settings.stagger:g} {settings.direction.replace('_', ' ').lower()}")
-        return {'FINISHED'}
+            yield obj
+    return steps()
 
 
 class MKT_OT_remove_title_drive(TitleOperator, bpy.types.Operator):

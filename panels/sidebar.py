@@ -5,8 +5,9 @@ import textwrap
 import bpy
 
 from ..operators import animation, tasks
-from ..operators.modes import modal_object, source_text
+from ..operators.curve_operator import modal_object
 from ..operators.live_text import NOTES
+from ..operators.modes import source_text
 from ..operators.title import glyphs_of, is_overridden, title_of
 
 # Blender's colour-tag icons nearest to modal_core.geometry.parts.PART_COLOURS, in the same order, so a

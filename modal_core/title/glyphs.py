@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import TitleError
 from ..geometry.outline import Outline
-from ..modes.curve_modes import ModalCurve, modal_curve
+from ..modes.curve_modes import ModalCurve
 
 # A title of a few lines; each glyph costs about 0.1-0.2 s to solve and ~20 shape keys to Blender.
 MAX_GLYPHS = 100
@@ -66,74 +66,75 @@ SHAPE_TOLERANCE = 1e-6  # of the outline's size: Blender keeps float32 points, s
 # the line differs from itself by ~3e-7 of its size once brought back to its corner
 
 
-def _relative(outline: Outline) -> list[np.ndarray]:
-    x0, y0, _, _ = outline.bounds()
-    return [c - (x0, y0) for c in outline.contours]
+@dataclass(frozen=True)
+class _Shape:
+    """An outline brought to its lower-left corner, read once (its bounds flatten every segment)."""
+    corner: np.ndarray
+    size: float
+    relative: list
 
+    @classmethod
+    def of(cls, outline: Outline) -> "_Shape":
+        x0, y0, x1, y1 = outline.bounds()
+        return cls(np.array([x0, y0]), max(x1 - x0, y1 - y0), [c - (x0, y0) for c in outline.contours])
 
-def _size(outline: Outline) -> float:
-    x0, y0, x1, y1 = outline.bounds()
-    return max(x1 - x0, y1 - y0)
+    def same_as(self, other: "_Shape") -> bool:
+        """The same control points relative to the corners, within SHAPE_TOLERANCE."""
+        return len(self.relative) == len(other.relative) and \
+            all(x.shape == y.shape for x, y in zip(self.relative, other.relative)) and \
+            max(np.abs(x - y).max(initial=0.0) for x, y in zip(self.relative, other.relative)) <= \
+            SHAPE_TOLERANCE * self.size
 
 
 def _shape_key(outline: Outline, letter: str):
     """Where to look for the same shape: the letter, fill rule and contours' point counts (no
-    coordinate, which float noise could move across a rounding step); `_same_shape` then decides."""
+    coordinate, which float noise could move across a rounding step); `_Shape.same_as` then decides."""
     return letter, outline.fill_rule, tuple(len(c) for c in outline.contours)
-
-
-def _same_shape(a: Outline, b: Outline) -> bool:
-    """The same control points relative to the outlines' lower-left corners, within SHAPE_TOLERANCE."""
-    ra, rb = _relative(a), _relative(b)
-    return len(ra) == len(rb) and all(x.shape == y.shape for x, y in zip(ra, rb)) and \
-        max(np.abs(x - y).max(initial=0.0) for x, y in zip(ra, rb)) <= SHAPE_TOLERANCE * _size(a)
 
 
 class ModeCache:
     """Solved glyphs by shape (the letter and its outline relative to its corner: the font, size
     and any distortion all show in it), so that Compute Modes again on an edited text solves only
-    the glyphs that changed. Keeps the `size` shapes most recently used; `solved` counts the glyphs
-    the last `glyph_curves` call solved."""
+    the glyphs that changed. Keeps the `size` shapes most recently used."""
 
     def __init__(self, size: int = 4 * MAX_GLYPHS):
-        self.size, self.solved = size, 0
-        self._curves: OrderedDict = OrderedDict()
+        self.size = size
+        self._curves: OrderedDict = OrderedDict()  # shape key -> [(its _Shape, what was solved)]
 
     def clear(self) -> None:
         self._curves.clear()
 
-    def get(self, outline: Outline, letter: str):
-        """The (outline, curve) solved for this shape, or None."""
-        for found in self._curves.get(_shape_key(outline, letter), []):
-            if _same_shape(found[0], outline):
-                self._curves.move_to_end(_shape_key(outline, letter))
-                return found
-        return None
+    def _found(self, outline: Outline, letter: str):
+        key = _shape_key(outline, letter)
+        if key not in self._curves:
+            return None, None
+        shape = _Shape.of(outline)
+        for found in self._curves[key]:
+            if found[0].same_as(shape):
+                self._curves.move_to_end(key)
+                return shape, found
+        return shape, None
 
-    def put(self, outline: Outline, letter: str, curve: ModalCurve) -> None:
-        self._curves.setdefault(_shape_key(outline, letter), []).append((outline, curve))
+    def get(self, outline: Outline, letter: str):
+        """What was solved for this shape (as `put`), or None."""
+        found = self._found(outline, letter)[1]
+        return None if found is None else found[1]
+
+    def find(self, outline: Outline, letter: str) -> ModalCurve | None:
+        """The curve solved for this shape, moved to where `outline` stands; or None."""
+        shape, found = self._found(outline, letter)
+        if found is None:
+            return None
+        first_shape, first = found
+        return first.translated(shape.corner - first_shape.corner)
+
+    def put(self, outline: Outline, letter: str, curve) -> None:
+        """`curve` (a ModalCurve; or any answer, as a title's own record of the shapes it asked for)
+        kept for this shape."""
+        self._curves.setdefault(_shape_key(outline, letter), []).append((_Shape.of(outline), curve))
         self._curves.move_to_end(_shape_key(outline, letter))
         while sum(len(shapes) for shapes in self._curves.values()) > self.size:
             oldest = next(iter(self._curves))
             self._curves[oldest].pop(0)
             if not self._curves[oldest]:
                 del self._curves[oldest]
-
-
-def glyph_curves(outlines: list[Outline], letters: list[str], cache: ModeCache | None = None) -> list[ModalCurve]:
-    """Every glyph's modes on its curve (`modal_curve`); a glyph whose shape was solved before (the
-    two L of HELLO; with `cache`, in an earlier call) takes those modes, moved to where it stands."""
-    cache = cache if cache is not None else ModeCache()
-    cache.solved = 0
-    curves = []
-    for outline, letter in zip(outlines, letters):
-        known = cache.get(outline, letter)
-        if known is not None:
-            first_outline, first = known
-            curves.append(first.translated(np.subtract(outline.bounds()[:2], first_outline.bounds()[:2])))
-        else:
-            curve = modal_curve(outline, letter)
-            cache.put(outline, letter, curve)
-            cache.solved += 1
-            curves.append(curve)
-    return curves

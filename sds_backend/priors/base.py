@@ -44,6 +44,15 @@ def load_error(source: str, allow_download: bool, exc: Exception, weights_help: 
     return PriorError(f"could not load {source!r}{hint}: {str(exc).splitlines()[0]}; {weights_help}")
 
 
+def frozen(*modules, device: torch.device | None = None) -> None:
+    """The prior's networks as the paper keeps them: no gradients into their weights, evaluation
+    mode (no dropout), and on `device` when one is given."""
+    for module in modules:
+        module.requires_grad_(False).eval()
+        if device is not None:
+            module.to(device)
+
+
 def quiet_libraries() -> None:
     """Library progress bars and notices would interleave with our event stream."""
     import diffusers

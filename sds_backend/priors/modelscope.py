@@ -15,8 +15,8 @@ import torch.nn.functional as F
 from torch.utils.checkpoint import checkpoint
 
 from ..augment import same_augmentation
-from .base import (PriorError, VideoPrior, load_error, model_source, narrowed, quiet_libraries, release_memory,
-                   sds_loss)
+from .base import (PriorError, VideoPrior, frozen, load_error, model_source, narrowed, quiet_libraries,
+                   release_memory, sds_loss)
 
 # The paper's figures (§4): 256 px (the UNet's sample size 32 × the VAE's 8), 16 frames, guidance 30,
 # timesteps 50 to 949 of the 1000 it was trained on.
@@ -54,8 +54,7 @@ def load_components(model: str, allow_download: bool, device: torch.device, dtyp
         scheduler = DDIMScheduler.from_pretrained(source, subfolder="scheduler", **options)
     except (OSError, ValueError) as exc:
         raise load_error(source, allow_download, exc, WEIGHTS_HELP) from exc
-    for module in (text_encoder, vae, unet):
-        module.requires_grad_(False).eval().to(device)
+    frozen(text_encoder, vae, unet, device=device)
     return DiffusionComponents(tokenizer, text_encoder, vae, unet, scheduler)
 
 
@@ -206,8 +205,7 @@ def random_full_components(device: torch.device, dtype: torch.dtype, width_divis
                               model_max_length=configs["text_encoder"]["max_position_embeddings"])
     scheduler = DDIMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear",
                               clip_sample=False, set_alpha_to_one=False)
-    for module in (text_encoder, vae, unet):
-        module.requires_grad_(False).eval()
+    frozen(text_encoder, vae, unet)
     return DiffusionComponents(tokenizer, text_encoder, vae, unet, scheduler)
 
 

@@ -31,7 +31,8 @@ import torch.nn.functional as F
 from torch.utils.checkpoint import checkpoint
 
 from ..augment import same_augmentation
-from .base import PriorError, VideoPrior, load_error, model_source, narrowed, quiet_libraries, release_memory, sds_loss
+from .base import (PriorError, VideoPrior, frozen, load_error, model_source, narrowed, quiet_libraries,
+                   release_memory, sds_loss)
 
 # Wan's own figures (README "Priors" cites each): 480P, 81 frames (4k + 1: the VAE keeps the first frame
 # and compresses each later 4 into one latent frame), guidance 5.0 (the model card's example), the 1000
@@ -89,8 +90,7 @@ def load_components(model: str, allow_download: bool, device: torch.device, dtyp
         scheduler_config = UniPCMultistepScheduler.load_config(source, subfolder="scheduler", **options)
     except (OSError, ValueError) as exc:
         raise load_error(source, allow_download, exc, WEIGHTS_HELP) from exc
-    for module in (text_encoder, vae, transformer):
-        module.requires_grad_(False).eval().to(device)
+    frozen(text_encoder, vae, transformer, device=device)
     return WanComponents(tokenizer, text_encoder, vae, transformer, *_schedule(scheduler_config))
 
 
@@ -208,8 +208,7 @@ def random_full_components(device: torch.device, dtype: torch.dtype, width_divis
         transformer = WanTransformer3DModel.from_config(configs["transformer"]).to(dtype)
         vae = AutoencoderKLWan.from_config(configs["vae"]).to(dtype)
         text_encoder = UMT5EncoderModel(UMT5Config.from_dict(configs["text_encoder"])).to(dtype)
-    for module in (text_encoder, vae, transformer):
-        module.requires_grad_(False).eval()
+    frozen(text_encoder, vae, transformer)
     return WanComponents(_tokenizer(MAX_TEXT_TOKENS), text_encoder, vae, transformer, *_schedule(configs["scheduler"]))
 
 

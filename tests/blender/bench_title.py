@@ -1,8 +1,9 @@
 """Benchmark of live text (not a timed test): Compute Modes on a ten-glyph title solved anew, again
 with nothing changed, and after retyping one letter, which solves only that glyph (the others come
-from the shape cache); medians over repeats. Then a 100-glyph title computed in steps as the
-timer runs it: how long the interface is held at a time (reading the text, the longest step of
-solving and of making, the longest tick) and in all.
+from the shape cache); medians over repeats. Then a 100-glyph title computed as the timer runs it,
+solved anew in the solver processes, without a drive and with a wave preset played again: how
+long the interface is held at a time (reading the text, the longest tick while solving, making and
+playing) and in all.
 
     python -m tests.blender.bench_title [--repeat 5]
 
@@ -24,28 +25,23 @@ LONG = "MODALTYPES" * 10  # 100 glyphs
 
 
 def stepped(extension, text) -> dict:
-    """A title's Compute Modes as the timer runs it, each block of the interface timed (ms)."""
+    """A title's Compute Modes as the timer runs it: how long reading the text and each tick hold the
+    interface (ms), by the phase a tick began in (solving, making, playing the carried drive)."""
     import bpy
     modes, tasks = extension.operators.modes, extension.operators.tasks
     start = time.perf_counter()
     glyphs = extension.operators.letter.text_glyphs(text, bpy.context.evaluated_depsgraph_get())
     job = modes.title_compute(text, glyphs)
-    read = time.perf_counter() - start
-    steps = {"solve": [], "make": []}
+    times = {"read": time.perf_counter() - start, "solve": 0.0, "make": 0.0, "play": 0.0}
     while job.live:
-        phase = "solve" if job.steps_done < len(glyphs) else "make"
-        began = time.perf_counter()
-        job.step()
-        steps[phase].append(time.perf_counter() - began)
-    total = time.perf_counter() - start
-    job = modes.title_compute(text, glyphs)  # again, every glyph from the cache, in the timer's ticks
-    ticks = []
-    while job.live:
+        phase = ("solve", "make", "play")[min(job.steps_done // len(glyphs), 2)]
         began = time.perf_counter()
         job.update(tasks.STEP_BUDGET)
-        ticks.append(time.perf_counter() - began)
-    return {"glyphs": len(glyphs), "read": read * 1e3, "solve": max(steps["solve"]) * 1e3,
-            "make": max(steps["make"]) * 1e3, "tick": max(ticks) * 1e3, "total": total * 1e3}
+        times[phase] = max(times[phase], time.perf_counter() - began)
+        time.sleep(tasks.COMPUTE_TICK)  # the timer's interval: the solver processes go on meanwhile
+    assert job.status == tasks.DONE, job.message
+    times["total"] = time.perf_counter() - start
+    return {"glyphs": len(glyphs), **{k: v * 1e3 for k, v in times.items()}}
 
 
 def main(argv=None) -> int:
@@ -91,15 +87,22 @@ def main(argv=None) -> int:
 
     bpy.ops.wm.read_homefile(use_empty=True)
     cache.clear()
-    runs = [stepped(extension, harness.text_object(LONG)) for _ in range(args.repeat)]
-    cache.clear()  # the first run solved every shape; the later ones read them from the cache
-    print(f"\n{runs[0]['glyphs']} glyphs in steps, the longest block of the interface (ms), medians of "
-          f"{args.repeat} runs; the first solved anew\n")
-    header = f"{'reading the text':>17}{'a solve step':>14}{'a make step':>13}{'a tick (cached)':>17}{'in all':>9}"
+    text = harness.text_object(LONG)
+    first = stepped(extension, text)
+    bpy.context.view_layer.objects.active = bpy.data.objects["Text Modes"]
+    assert bpy.ops.mkt.apply_title_preset(preset='wave', stagger=0.5) == {'FINISHED'}
+    carried = []
+    for _ in range(args.repeat):
+        cache.clear()
+        carried.append(stepped(extension, text))
+    print(f"\n{first['glyphs']} glyphs as the timer runs them, solved anew: the longest block of the interface "
+          f"(ms), in all (s); medians of {args.repeat} runs where the title's wave preset is played again\n")
+    header = f"{'':<16}{'reading the text':>17}{'a tick solving':>16}{'making':>8}{'playing':>9}{'in all':>8}"
     print(header + "\n" + "-" * len(header))
-    for label, chosen in (("first", runs[:1]), ("median", runs)):
-        print(f"{label:<7}" + "".join(f"{np.median([r[k] for r in chosen]):>{w}.0f}" for k, w in
-                                      (("read", 10), ("solve", 14), ("make", 13), ("tick", 17), ("total", 9))))
+    for label, chosen in (("no drive", [first]), ("wave carried", carried)):
+        print(f"{label:<16}" + "".join(f"{np.median([r[k] for r in chosen]):>{w}.0f}" for k, w in
+                                       (("read", 17), ("solve", 16), ("make", 8), ("play", 9)))
+              + f"{np.median([r['total'] for r in chosen]) / 1e3:>8.1f}")
     return 0
 
 

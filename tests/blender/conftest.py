@@ -26,13 +26,16 @@ def empty_queue(request):
     """No work outlives its test: a test with the extension starts with nothing queued or running,
     and must end so (it waits for its jobs or cancels them). Either way every process the extension
     started is stopped and its jobs, titles, Set Up Backend and timer are forgotten, and it starts
-    with the preferences' defaults, so that no test passes or fails by what an earlier one left."""
+    with the preferences' defaults and empty caches, so that no test passes or fails by what an
+    earlier one left."""
     if "extension" not in request.fixturenames:
         yield
         return
-    tasks = request.getfixturevalue("extension").operators.tasks
+    extension = request.getfixturevalue("extension")
+    tasks = extension.operators.tasks
     harness.reset(tasks)  # what a module's fixture left behind
     harness.reset_preferences()
+    harness.forget_caches(extension)
     yield
     left = harness.live_work(tasks)
     harness.reset(tasks)

@@ -144,6 +144,13 @@ def reset_preferences() -> None:
             prefs.property_unset(prop.identifier)
 
 
+def forget_caches(extension) -> None:
+    """The extension's caches emptied (solved glyph shapes, fitted presets): a cache hit from an
+    earlier test gives an equally good answer, not the very one a test computes for itself."""
+    extension.operators.live_text.MODE_CACHE.clear()
+    extension.operators.drive.FILLED.clear()
+
+
 def reset(tasks) -> None:
     """Stop every process the extension started and wait for each to exit (a backend checkpoints at
     its next step; held, at once), then empty the queue: no job, title, setup or timer is left."""

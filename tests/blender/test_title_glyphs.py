@@ -1,5 +1,7 @@
 """Titles with punctuation become titles (a hyphen, a full stop: glyphs with no letter stroke), and a
 title that fails while its glyphs are made leaves nothing of itself behind."""
+import os
+
 import pytest
 
 from tests.blender.test_title import compute_title, glyphs, title_text
@@ -99,3 +101,26 @@ def test_the_timer_runs_a_titles_compute_modes_to_its_end(bpy, extension):
     tasks.wait(job, report=seen.append)
     assert job.status == "done" and seen[-1].startswith("Compute Modes, 'Text': 'Text Modes': 3 glyphs")
     assert [g.modal_letter.letter for g in glyphs(extension, bpy.data.objects["Text Modes"])] == list("KAB")
+
+
+def test_a_titles_glyphs_are_solved_in_the_solver_processes(bpy, extension, monkeypatch):
+    modes = extension.operators.modes
+    monkeypatch.setattr(modes, "solve_glyph", lambda source: pytest.fail(f"{source.where} was solved in Blender"))
+    title = compute_title(bpy, title_text(bpy, "KAB"))
+    assert [g.modal_letter.letter for g in glyphs(extension, title)] == list("KAB")
+    assert modes.solvers().pids() and all(pid != os.getpid() for pid in modes.solvers().pids())
+
+
+def test_where_no_solver_process_can_start_the_title_is_solved_in_blender_and_says_so(bpy, extension, monkeypatch):
+    modes = extension.operators.modes
+    unavailable = modes.SolverPool(1, python="/nonexistent/python3")
+    monkeypatch.setattr(modes, "_SOLVERS", unavailable)
+    try:
+        title = compute_title(bpy, title_text(bpy, "KAB"))
+    finally:
+        unavailable.close()
+    assert [g.modal_letter.letter for g in glyphs(extension, title)] == list("KAB")
+    job = extension.operators.tasks.COMPUTES[bpy.data.objects["Text"].session_uid]
+    assert job.solved == 3
+    [warning] = [w for w in job.warnings if "could not start" in w]
+    assert "/nonexistent/python3" in warning and warning.endswith("solved in Blender instead")

@@ -8,7 +8,7 @@ from modal_core.geometry.glyph import load_glyph
 from modal_core.geometry.outline import Outline
 from modal_core.geometry.typefaces import default_font
 from modal_core.modes.curve_modes import modal_curve
-from modal_core.title import glyph_clusters, glyph_curves, splines_by_cluster, stagger_offsets
+from modal_core.title import ModeCache, glyph_clusters, splines_by_cluster, stagger_offsets
 
 
 def test_glyphs_skip_white_space_and_keep_combining_marks_with_their_letter():
@@ -85,7 +85,10 @@ def moved(outline, dx, dy):
 
 def test_a_repeated_glyph_takes_the_first_ones_modes_where_it_stands(el):
     far = moved(el, 1234.5, -7.25)
-    first, second = glyph_curves([el, far], ["L", "L"])
+    cache = ModeCache()
+    first = modal_curve(el, "L")
+    cache.put(el, "L", first)
+    second = cache.find(far, "L")
     assert second.displacements is first.displacements  # solved once
     solved_there = modal_curve(far, "L")
     for a, b in zip(second.outline.contours, solved_there.outline.contours):
@@ -99,6 +102,8 @@ def test_a_repeated_glyph_takes_the_first_ones_modes_where_it_stands(el):
 
 def test_another_letter_or_another_size_is_solved_anew(el):
     bigger = Outline([1.5 * c for c in el.contours], el.fill_rule)
-    curves = glyph_curves([el, el, bigger], ["L", "I", "L"])
-    assert curves[1].displacements is not curves[0].displacements  # same outline, another character
-    assert curves[2].displacements is not curves[0].displacements
+    cache = ModeCache()
+    cache.put(el, "L", modal_curve(el, "L"))
+    assert cache.find(el, "I") is None  # same outline, another character
+    assert cache.find(bigger, "L") is None
+    assert cache.find(moved(el, 3, 4), "L") is not None
