@@ -13,6 +13,7 @@ from pathlib import Path
 from .. import protocol
 from ..protocol import ProtocolError
 from .execute import BATCH_CANCEL_FILE, POLL_S, STOP_SIGNALS, Outcome
+from .ledger import DoneLedger
 from .pools import lost_outcome
 from .sheet import write_contact_sheets
 from .spec import Batch, BatchJob, read_plan
@@ -131,15 +132,20 @@ class _Stop:
             signal.signal(s, handler)
 
 
-def jobs_to_run(out_dir: Path, jobs: list[BatchJob]) -> tuple[list[BatchJob], dict[str, str]]:
+def jobs_to_run(out_dir: Path, jobs: list[BatchJob], ledger: DoneLedger) -> tuple[list[BatchJob], dict[str, str]]:
     """The jobs not done yet, and those that cannot run at all (a damaged or newer job.json) with why.
-    A job whose folder has no job.json yet has not started: nothing of it is read."""
-    todo, broken = [], {}
+    A job whose folder has no job.json yet has not started, and one whose result the ledger saw
+    finished is done: nothing of either is read."""
+    todo, broken, finished = [], {}, []
     for job in jobs:
-        if not (out_dir / job.folder / protocol.JOB_FILE).is_file():
+        job_dir = out_dir / job.folder
+        if not (job_dir / protocol.JOB_FILE).is_file():
             todo.append(job)
             continue
-        if finished_result(out_dir / job.folder) is not None:
+        if ledger.is_done(job_dir):
+            continue
+        if finished_result(job_dir) is not None:
+            finished.append(job_dir)
             continue
         try:
             protocol.read_job(out_dir / job.folder)
@@ -147,6 +153,7 @@ def jobs_to_run(out_dir: Path, jobs: list[BatchJob]) -> tuple[list[BatchJob], di
             broken[job.folder] = str(exc)
             continue
         todo.append(job)
+    ledger.record(finished)
     return todo, broken
 
 
@@ -181,7 +188,8 @@ def run_batch(out_dir, make_pool, stream=None) -> int:
     jobs = batch.jobs
     cancel_file = out_dir / BATCH_CANCEL_FILE
     cancel_file.unlink(missing_ok=True)
-    todo, failed = jobs_to_run(out_dir, jobs)
+    ledger = DoneLedger(out_dir)
+    todo, failed = jobs_to_run(out_dir, jobs, ledger)
     for folder, message in failed.items():
         print(f"failed: {folder}: {message}", file=stream)
     print(f"batch {out_dir}: {len(jobs)} jobs, {len(jobs) - len(todo) - len(failed)} already done, "
@@ -217,6 +225,7 @@ def run_batch(out_dir, make_pool, stream=None) -> int:
               file=stream)
         return EXIT_CANCELLED
     finished = [(job, r) for job in jobs if (r := finished_result(out_dir / job.folder)) is not None]
+    ledger.record(out_dir / job.folder for job, _ in finished)
     sheets = write_contact_sheets(out_dir, finished)
     means = write_metrics(out_dir, finished, failed)
     print(means, end="")  # the batch's table on stdout, its progress and summary on stderr

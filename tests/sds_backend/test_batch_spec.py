@@ -254,3 +254,40 @@ def test_a_run_writes_each_jobs_folder_as_the_pool_takes_it_and_holds_few(tmp_pa
         assert code == 3 and f"cancelled: {len(jobs)} job(s) stopped or not started" in said, said
         assert len(pool.handed) == cancel_after
         assert sorted(p.name for p in out.iterdir() if p.name in jobs) == sorted(pool.handed)
+
+
+def test_a_rerun_reads_no_result_the_ledger_saw_finished_and_reads_any_result_changed_since(tmp_path, capsys,
+                                                                                           monkeypatch):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC.replace("seeds = [0, 1]", f"seeds = {list(range(12))}"))
+    out = tmp_path / "out"
+    assert expand(spec, out, capsys)[0] == 0
+    jobs = [out / folder for folder in (job.folder for job in read_batch(out))]
+    prepare_jobs(out)
+    for job_dir in jobs:  # every job finished (a stand-in result: what a run's result reading is told)
+        (job_dir / protocol.RESULT_FILE).write_bytes(b"a finished result")
+    read = []
+
+    def finished_result(job_dir):
+        read.append(job_dir.name)
+        return {} if (job_dir / protocol.RESULT_FILE).is_file() else None
+
+    monkeypatch.setattr("sds_backend.batch.run.finished_result", finished_result)
+    monkeypatch.setattr("sds_backend.batch.run.write_contact_sheets", lambda out_dir, finished: [])
+    monkeypatch.setattr("sds_backend.batch.run.write_metrics", lambda out_dir, finished, failed: "")
+
+    def rerun() -> tuple[list[str], list[str]]:
+        """The results read before any job starts, and the jobs handed to the pool."""
+        read.clear()
+        pool = FakePool(out)
+        assert run_batch(out, lambda: pool, stream=sys.stderr) == 0
+        return read[:len(read) - len(jobs)], pool.handed  # the run's end reads every result, for the sheets
+
+    assert rerun() == ([j.name for j in jobs], [])  # the first run reads each, and notes it in the ledger
+    assert "12 jobs, 12 already done, 0 to run" in capsys.readouterr().err
+    assert rerun() == ([], [])  # nothing read before it starts
+    (jobs[3] / protocol.RESULT_FILE).write_bytes(b"a result written again since, longer")
+    (jobs[7] / protocol.RESULT_FILE).unlink()
+    with open(out / "done.jsonl", "a") as ledger:
+        ledger.write('{"folder": "torn')  # a torn last line costs nothing but itself
+    assert rerun() == ([jobs[3].name, jobs[7].name], [jobs[7].name])
