@@ -79,13 +79,14 @@ def _show(context, text, active, made) -> None:
 
 class TitleCompute:
     """Compute Modes on a title in steps, one glyph each: solve every glyph (or take it from the
-    shape cache), then make each. The solver processes (`solvers`) take every glyph at once and
-    solve them side by side while the interface goes on; a step takes the next glyph's answer in
-    reading order, and a tick only the answers already there. Where no solver process can start,
-    the glyphs are solved here, a step each. The scene changes only once every glyph is solved; the new title is
-    made beside the earlier one, under a name of its own, and takes the earlier one's place and name in
-    its last step. A cancel or a failure removes what was made and leaves the earlier title as it was.
-    The extension's timer runs a few steps per tick (`tasks.tick`); background mode, which has no
+    shape cache), make each, and where the earlier title played a drive, play it on each again.
+    The solver processes (`solvers`) take every glyph at once and solve them side by side while the
+    interface goes on; a step takes the next glyph's answer in reading order, and a tick only the
+    answers already there. Where no solver process can start, the glyphs are solved here, a step
+    each. The scene changes only once every glyph is solved; the new title is made beside the
+    earlier one, under a name of its own, and takes the earlier one's place and name in its last
+    step. A cancel or a failure removes what was made and leaves the earlier title as it was. The
+    extension's timer runs a few steps per tick (`tasks.tick`); background mode, which has no
     timers, runs them all at once (`run`)."""
     label = "Compute Modes"
 

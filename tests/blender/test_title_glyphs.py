@@ -72,7 +72,7 @@ def test_a_titles_compute_modes_runs_a_step_per_glyph_and_the_earlier_title_stay
     assert "Text Modes 02 E" not in bpy.data.objects and len(bpy.data.collections) == 1
 
 
-@pytest.mark.parametrize("steps", [2, 7])  # while solving; while making
+@pytest.mark.parametrize("steps", [2, 7, 12])  # while solving; while making; while the wave plays again
 def test_a_cancelled_compute_modes_leaves_the_scene_and_the_earlier_title_as_they_were(bpy, extension, steps):
     tasks = extension.operators.tasks
     text = title_text(bpy, "HELLO")
@@ -81,16 +81,19 @@ def test_a_cancelled_compute_modes_leaves_the_scene_and_the_earlier_title_as_the
     before = _scene(bpy)
     text.data.body = "HULLO"
     job = _stepped(bpy, extension, text)
+    assert job.steps == 15  # a solve, a make and the wave played again per glyph
     tasks.submit_compute(job)
     for _ in range(steps):
         job.step()
     assert job.steps_done == steps and job.live
+    assert job.progress_text.startswith(("Solving", "Making", "Playing the drive on")[steps // 5])
     bpy.context.view_layer.objects.active = bpy.data.objects["Text Modes"]
     assert bpy.ops.mkt.cancel_compute() == {'FINISHED'}
     assert job.status == "cancelled" and not job.live and _scene(bpy) == before
     title = bpy.data.objects["Text Modes"]
     assert "".join(g.modal_letter.letter for g in glyphs(extension, title)) == "HELLO"
     assert title.modal_title.preset == 'wave'
+    assert all(extension.operators.animation.is_driven(g) for g in glyphs(extension, title))  # still playing
 
 
 def test_the_timer_runs_a_titles_compute_modes_to_its_end(bpy, extension):
