@@ -94,10 +94,12 @@ class TitleCompute:
         self.uid, self.name = text.session_uid, text.name
         self.glyphs = glyphs
         self.text_settings = resolution_settings(text)
-        # a solve and a make per glyph, and where the earlier title played a drive, its replay
-        self.steps_done, self.steps = 0, (3 if live_text.plays(text) else 2) * len(glyphs)
+        # a solve and a make per glyph, where the earlier title played a drive its replay, and last
+        # putting the title in place
+        self.steps_done, self.steps = 0, (3 if live_text.plays(text) else 2) * len(glyphs) + 1
         self.solved, self.warnings = 0, []
         self.status, self.message = tasks.RUNNING, ""
+        self.undo_pending = False  # done in the timer: its undo step, pushed in a tick of its own
         self.started = time.perf_counter()
         self._answers = self._ask()
         self._steps = self._run()
@@ -155,6 +157,8 @@ class TitleCompute:
     def progress_text(self) -> str:
         if not self.live:
             return self.message
+        if self.steps_done >= self.steps - 1:
+            return "Putting the title in place"
         n = len(self.glyphs)
         phase, i = divmod(self.steps_done, n)
         doing = ("Solving glyph", "Making glyph", "Playing the drive on glyph")[min(phase, 2)]
@@ -197,20 +201,20 @@ class TitleCompute:
         _show(context, text, active, made)
         active[live_text.NOTES] = notes
         self.warnings += [f"Not carried over: {note}" for note in notes]
+        self.steps_done += 1
         self.status = tasks.DONE
         self.message = (f"'{active.name}': {len(made)} glyphs, {sum(c.basis.n_modes for c in curves)} modes "
                         f"({''.join(cluster.letter for cluster, _ in self.glyphs)}), {self.solved} solved, "
                         f"{len(made) - self.solved} as before in {time.perf_counter() - self.started:.2f} s")
 
     def _counted(self):
-        """A step done: the run pauses here, unless it was the last (which also puts the title in place)."""
+        """A step done: the run pauses here."""
         self.steps_done += 1
-        if self.steps_done < self.steps:
-            yield
+        yield
 
     def step(self) -> None:
-        """One glyph solved or made (the last step also puts the title in place); raises what the step
-        raised, after the rollback."""
+        """One glyph solved, made or played on again, or (the last step) the title put in place;
+        raises what the step raised, after the rollback."""
         try:
             next(self._steps)
         except StopIteration:
@@ -231,8 +235,8 @@ class TitleCompute:
         the timer. True: something changed."""
         start, stepped, last = time.perf_counter(), False, 0.0
         while self.live and self._ready():
-            if stepped and time.perf_counter() - start + last > budget_s:
-                break  # the next step, as long as the last one, would run past the budget
+            if stepped and (time.perf_counter() - start + last > budget_s or self.steps_done == self.steps - 1):
+                break  # the next step, as long as the last one, would run past the budget; the swap goes alone
             began, stepped = time.perf_counter(), True
             try:
                 self.step()
@@ -242,11 +246,16 @@ class TitleCompute:
                 traceback.print_exc()
             last = time.perf_counter() - began
         if self.status == tasks.DONE:
-            tasks.push_undo("Compute Modes")
+            self.undo_pending = True
             if self.warnings:  # no operator is left to report them: the panel shows them under the button
                 self.message += ". " + "; ".join(self.warnings)
                 print(f"Compute Modes, '{self.name}': {self.message}")
         return stepped
+
+    def push_undo(self) -> None:
+        """The finished title's undo step (Undo Push evaluates every new glyph: a tick of its own)."""
+        self.undo_pending = False
+        tasks.push_undo("Compute Modes")
 
     def run(self) -> None:
         """Every step at once, raising what a step raises."""

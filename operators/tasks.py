@@ -598,11 +598,13 @@ def tick() -> float | None:
     if SETUP is not None and SETUP.live:
         changed |= SETUP.update()
     for work in list(COMPUTES.values()):  # last: what is left of the tick's time after the drains
-        if work.live:
+        if work.undo_pending:  # finished in the tick before
+            work.push_undo()
+        elif work.live:
             changed |= work.update(STEP_BUDGET)
     if changed:
         redraw()
-    if any(work.live for work in COMPUTES.values()):
+    if any(work.live or work.undo_pending for work in COMPUTES.values()):
         return COMPUTE_TICK
     return TICK if _busy() else None
 
@@ -644,7 +646,7 @@ def submit_compute(work) -> None:
 def wait(job, report=print) -> None:
     """Block until the job ends, ticking as the timer would (background mode has no timers)."""
     shown = None
-    while job.live:
+    while job.live or getattr(job, "undo_pending", False):
         tick()
         if job.progress_text != shown:
             shown = job.progress_text

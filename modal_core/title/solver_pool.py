@@ -55,7 +55,8 @@ class _Worker:
         imports are done. A process that cannot start or dies first leaves the pool `unavailable`."""
         try:
             # stderr goes where Blender's own goes (the console): a worker's traceback is seen there
-            self.process = subprocess.Popen([self.pool.python, str(SCRIPT)], stdin=subprocess.PIPE,
+            # -I: no PYTHON* variable or user site of the desktop's steers it; the path is Blender's own
+            self.process = subprocess.Popen([self.pool.python, "-I", str(SCRIPT)], stdin=subprocess.PIPE,
                                             stdout=subprocess.PIPE, creationflags=CREATION_FLAGS)
             if hasattr(os, "setpriority"):
                 with contextlib.suppress(ProcessLookupError):  # it may have ended already

@@ -3,7 +3,7 @@ with nothing changed, and after retyping one letter, which solves only that glyp
 from the shape cache); medians over repeats. Then a 100-glyph title computed as the timer runs it,
 solved anew in the solver processes, without a drive and with a wave preset played again: how
 long the interface is held at a time (reading the text, the longest tick while solving, making and
-playing) and in all.
+playing, putting it in place, pushing its undo step) and in all.
 
     python -m tests.blender.bench_title [--repeat 5]
 
@@ -32,14 +32,17 @@ def stepped(extension, text) -> dict:
     start = time.perf_counter()
     glyphs = extension.operators.letter.text_glyphs(text, bpy.context.evaluated_depsgraph_get())
     job = modes.title_compute(text, glyphs)
-    times = {"read": time.perf_counter() - start, "solve": 0.0, "make": 0.0, "play": 0.0}
+    times = {"read": time.perf_counter() - start, "solve": 0.0, "make": 0.0, "play": 0.0, "swap": 0.0, "undo": 0.0}
     while job.live:
-        phase = ("solve", "make", "play")[min(job.steps_done // len(glyphs), 2)]
+        phase = "swap" if job.steps_done == job.steps - 1 else ("solve", "make", "play")[job.steps_done // len(glyphs)]
         began = time.perf_counter()
         job.update(tasks.STEP_BUDGET)
         times[phase] = max(times[phase], time.perf_counter() - began)
         time.sleep(tasks.COMPUTE_TICK)  # the timer's interval: the solver processes go on meanwhile
-    assert job.status == tasks.DONE, job.message
+    assert job.status == tasks.DONE and job.undo_pending, job.message
+    began = time.perf_counter()
+    job.push_undo()  # the timer's next tick: Undo Push evaluates every new glyph
+    times["undo"] = time.perf_counter() - began
     times["total"] = time.perf_counter() - start
     return {"glyphs": len(glyphs), **{k: v * 1e3 for k, v in times.items()}}
 
@@ -97,11 +100,13 @@ def main(argv=None) -> int:
         carried.append(stepped(extension, text))
     print(f"\n{first['glyphs']} glyphs as the timer runs them, solved anew: the longest block of the interface "
           f"(ms), in all (s); medians of {args.repeat} runs where the title's wave preset is played again\n")
-    header = f"{'':<16}{'reading the text':>17}{'a tick solving':>16}{'making':>8}{'playing':>9}{'in all':>8}"
+    header = (f"{'':<16}{'reading the text':>17}{'a tick solving':>16}{'making':>8}{'playing':>9}{'the swap':>10}"
+              f"{'undo step':>11}{'in all':>8}")
     print(header + "\n" + "-" * len(header))
     for label, chosen in (("no drive", [first]), ("wave carried", carried)):
         print(f"{label:<16}" + "".join(f"{np.median([r[k] for r in chosen]):>{w}.0f}" for k, w in
-                                       (("read", 17), ("solve", 16), ("make", 8), ("play", 9)))
+                                       (("read", 17), ("solve", 16), ("make", 8), ("play", 9), ("swap", 10),
+                                        ("undo", 11)))
               + f"{np.median([r['total'] for r in chosen]) / 1e3:>8.1f}")
     return 0
 

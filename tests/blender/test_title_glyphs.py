@@ -53,7 +53,7 @@ def test_a_titles_compute_modes_runs_a_step_per_glyph_and_the_earlier_title_stay
     earlier = _scene(bpy)
     text.data.body = "HULLO"
     job = _stepped(bpy, extension, text)
-    assert job.steps == 10  # a solve and a make per glyph
+    assert job.steps == 11  # a solve and a make per glyph, then putting the title in place
     fractions, shown = [job.fraction], []
     while job.live:
         shown.append(job.progress_text)
@@ -62,9 +62,10 @@ def test_a_titles_compute_modes_runs_a_step_per_glyph_and_the_earlier_title_stay
         if job.live:  # meanwhile the earlier title is whole and keeps its names
             assert all(earlier_set <= now for earlier_set, now in zip(earlier, _scene(bpy)))
             assert "Text Modes 02 E" in bpy.data.objects
-    assert fractions == [i / 10 for i in range(11)]
+    assert fractions == [i / 11 for i in range(12)]
     assert shown[0] == "Solving glyph 1 of 5 ('H')" and shown[1] == "Solving glyph 2 of 5 ('U')"
     assert shown[5] == "Making glyph 1 of 5 ('H')" and shown[9] == "Making glyph 5 of 5 ('O')"
+    assert shown[10] == "Putting the title in place"
     assert job.status == "done" and "5 glyphs" in job.message and "1 solved" in job.message
     title = bpy.context.active_object
     assert title.name == "Text Modes" and "".join(g.modal_letter.letter for g in glyphs(extension, title)) == "HULLO"
@@ -81,7 +82,7 @@ def test_a_cancelled_compute_modes_leaves_the_scene_and_the_earlier_title_as_the
     before = _scene(bpy)
     text.data.body = "HULLO"
     job = _stepped(bpy, extension, text)
-    assert job.steps == 15  # a solve, a make and the wave played again per glyph
+    assert job.steps == 16  # a solve, a make and the wave played again per glyph, and the swap
     tasks.submit_compute(job)
     for _ in range(steps):
         job.step()
