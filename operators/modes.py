@@ -1,5 +1,5 @@
 """Compute Modes on a text object (a title's in steps, a glyph at a time, that the extension's timer
-runs); reset the sliders."""
+runs, its glyphs solved side by side in warm solver processes it owns); reset the sliders."""
 import time
 import traceback
 
