@@ -382,19 +382,19 @@ def _ensure_fcurve(key, data_path):
     return anim.action.fcurves.find(data_path) or anim.action.fcurves.new(data_path)
 
 
+# Both are asked at every drive setting written (`refresh_drivers`) and of every glyph a title
+# holds: the common answer (nothing driven, nothing keyed) comes before the keys are looked up.
 def is_driven(obj) -> bool:
     key = obj.data.shape_keys
     if key is None or key.animation_data is None or not len(key.animation_data.drivers):
-        return False  # asked at every drive setting written (`refresh_drivers`): the common answer first
-    key, paths = _value_paths(obj)
-    return key is not None and key.animation_data is not None and \
-        any(key.animation_data.drivers.find(path) for path in paths)
+        return False
+    return any(key.animation_data.drivers.find(path) for path in _value_paths(obj)[1])
 
 
 def is_baked(obj) -> bool:
-    key, paths = _value_paths(obj)
+    key = obj.data.shape_keys
     fcurves = action_fcurves(key.animation_data) if key is not None else None
-    return fcurves is not None and any(fcurves.find(path) for path in paths)
+    return fcurves is not None and any(fcurves.find(path) for path in _value_paths(obj)[1])
 
 
 REFUSED: dict[int, str] = {}  # Object.session_uid -> why its edited settings could not be played

@@ -33,18 +33,20 @@ def resolution_settings(text) -> dict:
 def _solved(source, text_settings: dict, solved=None):
     """The glyph's curve with its stroke rates measured, whether it was solved now (or came from
     the shape cache), the curve settings it takes, and the warnings on the way. `solved`: the
-    `SolvedGlyph` a solver process gave; else it is solved here."""
-    curve = live_text.MODE_CACHE.find(source.outline, source.letter) if solved is None else None
-    found = curve is not None
-    if not found:
-        solved = solved or solve_glyph(source)
-        curve = solved.curve
-        live_text.MODE_CACHE.put(source.outline, source.letter, curve)
+    `SolvedGlyph` a solver process gave; else the shape cache's, or it is solved here."""
+    if solved is None:
+        known = live_text.MODE_CACHE.find(source.outline, source.letter)
+        if known is not None:
+            return known, False, _resolutions(source, known, text_settings), []
+        solved = solve_glyph(source)
+    live_text.MODE_CACHE.put(source.outline, source.letter, solved.curve)
+    return solved.curve, True, _resolutions(source, solved.curve, text_settings), solved.warnings
+
+
+def _resolutions(source, curve, text_settings: dict) -> dict:
     # Fewer samples per (shorter, subdivided) segment keep the drawing as fine as the text's and a
     # frame change cheap.
-    resolutions = {setting: resolution_after(source.outline, curve.outline, value)
-                   for setting, value in text_settings.items()}
-    return curve, not found, resolutions, [] if found else solved.warnings
+    return {setting: resolution_after(source.outline, curve.outline, value) for setting, value in text_settings.items()}
 
 
 def solvers() -> SolverPool:
@@ -128,8 +130,9 @@ class TitleCompute:
             problem = solvers().unavailable
             if problem is None:
                 raise
-            if f"{problem}: solved in Blender instead" not in self.warnings:
-                self.warnings.append(f"{problem}: solved in Blender instead")
+            warning = f"{problem}: solved in Blender instead"
+            if warning not in self.warnings:
+                self.warnings.append(warning)
             return None
 
     def _ready(self) -> bool:

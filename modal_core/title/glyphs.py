@@ -131,8 +131,9 @@ class ModeCache:
     def put(self, outline: Outline, letter: str, curve) -> None:
         """`curve` (a ModalCurve; or any answer, as a title's own record of the shapes it asked for)
         kept for this shape."""
-        self._curves.setdefault(_shape_key(outline, letter), []).append((_Shape.of(outline), curve))
-        self._curves.move_to_end(_shape_key(outline, letter))
+        key = _shape_key(outline, letter)
+        self._curves.setdefault(key, []).append((_Shape.of(outline), curve))
+        self._curves.move_to_end(key)
         while sum(len(shapes) for shapes in self._curves.values()) > self.size:
             oldest = next(iter(self._curves))
             self._curves[oldest].pop(0)

@@ -46,7 +46,7 @@ class _Worker:
     """One solver process and the thread that feeds it."""
 
     def __init__(self, pool: "SolverPool", number: int):
-        self.pool, self.number = pool, number
+        self.pool = pool
         self.process: subprocess.Popen | None = None
         self.thread = threading.Thread(target=self._serve, name=f"modal solver {number}", daemon=True)
 
@@ -125,8 +125,7 @@ class _Worker:
             try:
                 self.process.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
+                self._end()
 
 
 class SolverPool:

@@ -148,7 +148,7 @@ def jobs_to_run(out_dir: Path, jobs: list[BatchJob], ledger: DoneLedger) -> tupl
             finished.append(job_dir)
             continue
         try:
-            protocol.read_job(out_dir / job.folder)
+            protocol.read_job(job_dir)
         except ProtocolError as exc:
             broken[job.folder] = str(exc)
             continue
