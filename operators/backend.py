@@ -48,8 +48,20 @@ def backend_command(python, *args) -> list[str]:
     return [str(python), "-I", "-c", BOOTSTRAP, str(EXTENSION_ROOT), *(str(a) for a in args)]
 
 
+def usable_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def clean_environment() -> dict:
-    return {key: value for key, value in os.environ.items() if not key.startswith("PYTHON")}
+    """Blender's environment for a child: no PYTHON* variables (they would steer its interpreter),
+    and torch held to one core fewer than Blender may use, unless the user set OMP_NUM_THREADS. The
+    backend runs behind everything else (NICENESS) and each parallel step waits for its slowest
+    thread, so a thread on a busy core (Blender's own, or anyone's) holds back every step: on 2 cores
+    with one kept busy, test_prompt_title.py took 437 s with 2 threads, 79 s with 1 (65 s quiet)."""
+    env = {key: value for key, value in os.environ.items() if not key.startswith("PYTHON")}
+    if "OMP_NUM_THREADS" not in env:
+        env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(max(1, usable_cores() - 1))
+    return env
 
 
 def log_tail(path: Path, lines: int = 12) -> list[str]:

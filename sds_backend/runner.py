@@ -27,6 +27,10 @@ from .protocol import ProtocolError
 from .raster import composite
 
 EXIT_DONE, EXIT_FAILED, EXIT_BAD_JOB, EXIT_CANCELLED = 0, 1, 2, 3
+# A run also checkpoints when this long has passed since its last checkpoint, whatever
+# `checkpoint_every` says: a SIGKILL (out of memory, a whole Ray cluster killed) cannot be caught,
+# so this bounds what it loses. A checkpoint never changes the result, so runs stay reproducible.
+CHECKPOINT_WITHIN_S = 30.0
 
 
 class EventLog:
@@ -403,7 +407,7 @@ def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, r
          prior=s["prior"]["kind"], model=None if s["prior"]["kind"] == "target" else protocol.prior_model(s),
          perceptual=PERCEPTUAL_STANDIN, resumed=resume, models_loaded=models_loaded)
     bar, start, first = ProgressBar(s["steps"]), time.perf_counter(), opt.step
-    last_good = opt.step if resume else None
+    last_good, saved_at = (opt.step if resume else None), start
     try:
         while opt.step < s["steps"]:
             # Blender gone (it crashed or was killed): nobody sees the run, so it stops as if cancelled
@@ -429,9 +433,10 @@ def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, r
                 preview = job_dir / protocol.PREVIEW_DIR / "latest.png"
                 write_preview(opt, preview)
                 emit("preview", step=opt.step, path=str(preview))
-            if opt.step % s["checkpoint_every"] == 0 or opt.step == s["steps"]:
+            if (opt.step % s["checkpoint_every"] == 0 or opt.step == s["steps"]
+                    or time.perf_counter() - saved_at >= CHECKPOINT_WITHIN_S):
                 save_checkpoint(opt, checkpoint)
-                last_good = opt.step
+                last_good, saved_at = opt.step, time.perf_counter()
                 emit("checkpoint", step=opt.step, path=str(checkpoint))
             hold(opt.step, cancel)
     finally:

@@ -260,13 +260,21 @@ def test_missing_model_folder_fails_with_where_to_get_the_weights(bpy, prefs, ta
     assert_untouched_and_blender_works(bpy, obj, before, tasks)
 
 
-def test_backend_killed_mid_run_fails_readably_and_can_resume(bpy, prefs, tasks, hold):
+def test_the_backend_runs_behind_blender_and_killed_mid_run_fails_readably_and_can_resume(bpy, prefs, tasks, hold,
+                                                                                          monkeypatch):
+    """Below normal priority and on a core fewer than Blender has (a step waits for its slowest thread);
+    SIGKILLed, it fails readably and resumes."""
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     obj = modal_letter(bpy)
     before = scene_state(obj)
     held = hold(2)  # killed while it holds, after step 2's checkpoint
     assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, wait=False) == {'FINISHED'}
     job = tasks.job_of(obj)
     run_until(tasks, lambda: job.checkpoint_step == held)
+    pid = job.process.process.pid
+    assert os.getpriority(os.PRIO_PROCESS, pid) >= 10
+    environ = dict(entry.split("=", 1) for entry in Path(f"/proc/{pid}/environ").read_text().split("\0") if entry)
+    assert environ["OMP_NUM_THREADS"] == str(max(1, len(os.sched_getaffinity(0)) - 1))
     os.kill(job.process.process.pid, signal.SIGKILL)
     run_until(tasks, lambda: not job.live)
     assert job.status == tasks.FAILED

@@ -80,6 +80,30 @@ def test_a_job_that_never_ran_takes_the_changed_settings(batch, capsys):
     assert all(protocol.read_job(out / j.folder)["settings"]["preview_every"] == 10 for j in read_batch(out))
 
 
+def test_a_batch_the_earlier_backend_expanded_is_taken_over_by_expanding_it_again(batch, capsys):
+    """A version-1 batch (every job folder written by `batch new`, batch.json listing them without
+    bases) is refused by `batch run` with the way on; expanding its spec again plans it anew and keeps
+    each job folder as it was, the finished one's result byte for byte."""
+    spec, out = batch
+    done, fresh = read_batch(out)
+    prepare_jobs(out)  # version 1 wrote every folder at once
+    (out / done.folder / protocol.RESULT_FILE).write_bytes(b"a result's bytes")
+    listing = json.loads((out / BATCH_FILE).read_text())
+    (out / BATCH_FILE).write_text(json.dumps({"batch": 1, "spec": listing["spec"], "jobs": [
+        {k: v for k, v in job.items() if k != "basis"} for job in listing["jobs"]]}))
+    for basis in (out / "bases").iterdir():
+        basis.unlink()
+    before = {job.folder: folder_bytes(out / job.folder) for job in (done, fresh)}
+    code = main(["batch", "run", str(out), "--workers", "1"])
+    said = capsys.readouterr().err
+    assert code == 2 and "is not a batch plan this backend wrote; expand the spec again" in said
+    assert "(every job folder whose job.json is unchanged is kept)" in said
+    code, said = expand(spec, out, capsys)
+    assert code == 0 and "(2 kept as they were)" in said
+    assert {job.folder: folder_bytes(out / job.folder) for job in (done, fresh)} == before
+    assert read_plan(out).jobs == [done, fresh]
+
+
 def test_a_folder_holding_another_batch_is_refused(batch, tmp_path, capsys):
     _, out = batch
     other = tmp_path / "other.toml"

@@ -1,5 +1,6 @@
 """A run stopped by a hang-up, a full disk or a planted link (#25): the steps since the last periodic
-checkpoint are kept, the disk's error is an event, nothing is written outside the job folder."""
+checkpoint are kept, the disk's error is an event, nothing is written outside the job folder; a run
+checkpoints by the clock too, so an uncatchable SIGKILL loses at most that long."""
 import io
 import json
 import os
@@ -9,7 +10,7 @@ import subprocess
 
 import pytest
 
-from sds_backend import protocol
+from sds_backend import protocol, runner
 from sds_backend.jobs import make_job
 from sds_backend.runner import EXIT_CANCELLED, EXIT_DONE, EXIT_FAILED, run_job
 from tests.sds_backend.test_backend import finished, held_run, run, tiny_settings  # noqa: F401 (a fixture)
@@ -31,6 +32,22 @@ def test_sighup_checkpoints_and_the_resumed_result_is_byte_identical(finished, t
     code, events = run(tmp_path, resume=True)
     assert code == EXIT_DONE and events[0]["step"] == 7
     assert (tmp_path / protocol.RESULT_FILE).read_bytes() == (reference / protocol.RESULT_FILE).read_bytes()
+
+
+def test_a_run_checkpoints_by_the_clock_too_and_its_result_is_unchanged(finished, tiny_pipeline, tmp_path,
+                                                                       monkeypatch):
+    """`checkpoint_every` equal to the job's steps would checkpoint only at the end; with the clock's
+    bound at 0 s the run checkpoints after every step (a SIGKILL loses at most one), and its numbers
+    are the run's that checkpointed every 5 steps."""
+    reference, code, _ = finished
+    monkeypatch.setattr(runner, "CHECKPOINT_WITHIN_S", 0.0)
+    make_job(tmp_path, "a letter kicking a ball", "K", settings=tiny_settings(tiny_pipeline, checkpoint_every=20))
+    code, events = run(tmp_path)
+    assert code == EXIT_DONE
+    assert [e["step"] for e in events if e["event"] == "checkpoint"] == list(range(1, 21))
+    ours, theirs = (json.loads((d / protocol.RESULT_FILE).read_text()) for d in (tmp_path, reference))
+    assert ours.pop("settings")["checkpoint_every"] == 20 and theirs.pop("settings")["checkpoint_every"] == 5
+    assert ours == theirs
 
 
 @pytest.fixture
