@@ -30,7 +30,7 @@ EXIT_DONE, EXIT_FAILED, EXIT_BAD_JOB, EXIT_CANCELLED = 0, 1, 2, 3
 # A run also checkpoints when this long has passed since its last checkpoint, whatever
 # `checkpoint_every` says: a SIGKILL (out of memory, a whole Ray cluster killed) cannot be caught,
 # so this bounds what it loses. A checkpoint never changes the result, so runs stay reproducible.
-CHECKPOINT_WITHIN_S = 30.0
+CHECKPOINT_WITHIN_S = 30.0  # protocol.CHECKPOINT_S_ENV sets another
 
 
 class EventLog:
@@ -352,12 +352,27 @@ def run_title(job_dirs, stream=sys.stdout, session: Session | None = None) -> in
     return EXIT_DONE
 
 
+def checkpoint_within_s() -> float:
+    """The most seconds a run goes without a checkpoint: protocol.CHECKPOINT_S_ENV's, else CHECKPOINT_WITHIN_S."""
+    value = os.environ.get(protocol.CHECKPOINT_S_ENV)
+    if value is None:
+        return CHECKPOINT_WITHIN_S
+    try:
+        seconds = float(value)
+    except ValueError:
+        seconds = float("nan")
+    if not seconds >= 0:
+        raise ProtocolError(f"{protocol.CHECKPOINT_S_ENV}={value!r} is not a number of seconds (e.g. 30; 0: after "
+                            "every step; inf: only every checkpoint_every steps); set one or leave it unset")
+    return seconds
+
+
 def _run_claimed(job_dir: Path, job: dict, resume: bool, emit: EventLog, session: Session) -> int:
     s = job["settings"]
     opt = None
     try:
         try:
-            hold = Hold(job_dir, s["steps"])
+            hold, within_s = Hold(job_dir, s["steps"]), checkpoint_within_s()
             device, dtype = resolve_device(s)
             prior = session.prior(job, device, dtype)
             opt = ModalOptimization(job, prior)
@@ -371,7 +386,7 @@ def _run_claimed(job_dir: Path, job: dict, resume: bool, emit: EventLog, session
             emit("error", message=str(exc), kind=type(exc).__name__)
             return EXIT_BAD_JOB
         return _optimize(job_dir, job, opt, device, dtype, resume, emit, hold, session.cancel_flag(job_dir),
-                         models_loaded=session.loads)
+                         models_loaded=session.loads, checkpoint_within_s=within_s)
     except (RuntimeError, MemoryError) as exc:
         memory = out_of_memory(exc)
         if memory is None:
@@ -396,10 +411,11 @@ def _run_claimed(job_dir: Path, job: dict, resume: bool, emit: EventLog, session
 
 
 def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, resume: bool, emit: EventLog,
-              hold: Hold, cancel: CancelFlag, models_loaded: int) -> int:
+              hold: Hold, cancel: CancelFlag, models_loaded: int, checkpoint_within_s: float) -> int:
     """The steps, from `opt`'s, to the result; faults propagate to `_run_claimed`. `models_loaded`, the
     process's model loads so far, goes into the `started` event: a title's glyphs after the first say
-    they reused its model."""
+    they reused its model. A checkpoint every `checkpoint_every` steps, and once `checkpoint_within_s`
+    have passed since the last."""
     s = job["settings"]
     checkpoint = job_dir / protocol.CHECKPOINT_FILE
     cancel.file.unlink(missing_ok=True)
@@ -434,7 +450,7 @@ def _optimize(job_dir: Path, job: dict, opt: ModalOptimization, device, dtype, r
                 write_preview(opt, preview)
                 emit("preview", step=opt.step, path=str(preview))
             if (opt.step % s["checkpoint_every"] == 0 or opt.step == s["steps"]
-                    or time.perf_counter() - saved_at >= CHECKPOINT_WITHIN_S):
+                    or time.perf_counter() - saved_at >= checkpoint_within_s):
                 save_checkpoint(opt, checkpoint)
                 last_good, saved_at = opt.step, time.perf_counter()
                 emit("checkpoint", step=opt.step, path=str(checkpoint))

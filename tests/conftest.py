@@ -1,3 +1,4 @@
+import os
 import random
 from pathlib import Path
 
@@ -5,6 +6,12 @@ import pytest
 from fontTools.ttLib import TTFont
 
 from modal_core.geometry.typefaces import default_font
+from sds_backend.protocol import CHECKPOINT_S_ENV
+
+# Every run the tests start (in-process, the backend Blender starts, a batch's, a Ray task's) checkpoints
+# only every checkpoint_every steps, never by the clock: the steps a test expects checkpoints at hold
+# on a slow machine too. test_stops.py sets its own.
+os.environ[CHECKPOINT_S_ENV] = "inf"
 
 
 def pytest_addoption(parser):

@@ -8,8 +8,8 @@ from .events import EVENT_KINDS, format_event, parse_event
 from .fields import ProtocolError, contour_sizes, shown
 from .files import (JobFolderBusy, inside_job_folder, lock_job_folder, open_for_append, open_fresh, own_folder,
                     parse_json, temporary_beside, write_atomic, write_json_atomic)
-from .folder import (CANCEL_FILE, CHECKPOINT_FILE, EVENTS_FILE, HOLD_ENV, JOB_FILE, LOCK_FILE, PREVIEW_DIR,
-                     PROTOCOL_VERSION, RELEASE_FILE, RESULT_FILE)
+from .folder import (CANCEL_FILE, CHECKPOINT_FILE, CHECKPOINT_S_ENV, EVENTS_FILE, HOLD_ENV, JOB_FILE, LOCK_FILE,
+                     PREVIEW_DIR, PROTOCOL_VERSION, RELEASE_FILE, RESULT_FILE)
 from .job import check_caption, new_job, read_job, validate_job, write_job
 from .limits import MAX_EIGENMODES_PER_PART
 from .results import read_result, validate_result
@@ -21,8 +21,8 @@ __all__ = [
     "ProtocolError", "contour_sizes", "shown",
     "JobFolderBusy", "inside_job_folder", "lock_job_folder", "open_for_append", "open_fresh", "own_folder", "parse_json",
     "temporary_beside", "write_atomic", "write_json_atomic",
-    "CANCEL_FILE", "CHECKPOINT_FILE", "EVENTS_FILE", "HOLD_ENV", "JOB_FILE", "LOCK_FILE", "PREVIEW_DIR",
-    "PROTOCOL_VERSION", "RELEASE_FILE", "RESULT_FILE",
+    "CANCEL_FILE", "CHECKPOINT_FILE", "CHECKPOINT_S_ENV", "EVENTS_FILE", "HOLD_ENV", "JOB_FILE", "LOCK_FILE",
+    "PREVIEW_DIR", "PROTOCOL_VERSION", "RELEASE_FILE", "RESULT_FILE",
     "check_caption", "new_job", "read_job", "validate_job", "write_job",
     "MAX_EIGENMODES_PER_PART",
     "read_result", "validate_result",

@@ -24,5 +24,8 @@ RELEASE_FILE = "release"
 # Tests only: a whole step N in the backend's environment holds the run after step N's events until
 # the job folder has RELEASE_FILE or a cancel arrives, so a test can cancel or kill at a known step.
 HOLD_ENV = "MKT_BACKEND_HOLD_AT_STEP"
+# Seconds a run may go without a checkpoint (sds_backend.runner: 30 when unset). The test suite sets
+# "inf", so that every checkpoint lands on a step the test knows, however slow the machine.
+CHECKPOINT_S_ENV = "MKT_CHECKPOINT_S"
 PREVIEW_DIR = "previews"
 LOCK_FILE = "backend.lock"

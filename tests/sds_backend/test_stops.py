@@ -12,7 +12,7 @@ import pytest
 
 from sds_backend import protocol, runner
 from sds_backend.jobs import make_job
-from sds_backend.runner import EXIT_CANCELLED, EXIT_DONE, EXIT_FAILED, run_job
+from sds_backend.runner import EXIT_BAD_JOB, EXIT_CANCELLED, EXIT_DONE, EXIT_FAILED, run_job
 from tests.sds_backend.test_backend import finished, held_run, run, tiny_settings  # noqa: F401 (a fixture)
 
 
@@ -38,16 +38,23 @@ def test_a_run_checkpoints_by_the_clock_too_and_its_result_is_unchanged(finished
                                                                        monkeypatch):
     """`checkpoint_every` equal to the job's steps would checkpoint only at the end; with the clock's
     bound at 0 s the run checkpoints after every step (a SIGKILL loses at most one), and its numbers
-    are the run's that checkpointed every 5 steps."""
+    are the run's that checkpointed every 5 steps. A bound that is no number fails the run at once."""
     reference, code, _ = finished
-    monkeypatch.setattr(runner, "CHECKPOINT_WITHIN_S", 0.0)
     make_job(tmp_path, "a letter kicking a ball", "K", settings=tiny_settings(tiny_pipeline, checkpoint_every=20))
+    monkeypatch.delenv(protocol.CHECKPOINT_S_ENV)
+    assert runner.checkpoint_within_s() == 30.0  # a user's run, unset
+    monkeypatch.setenv(protocol.CHECKPOINT_S_ENV, "0")
     code, events = run(tmp_path)
     assert code == EXIT_DONE
     assert [e["step"] for e in events if e["event"] == "checkpoint"] == list(range(1, 21))
     ours, theirs = (json.loads((d / protocol.RESULT_FILE).read_text()) for d in (tmp_path, reference))
     assert ours.pop("settings")["checkpoint_every"] == 20 and theirs.pop("settings")["checkpoint_every"] == 5
     assert ours == theirs
+    monkeypatch.setenv(protocol.CHECKPOINT_S_ENV, "soon")
+    code, events = run(tmp_path)
+    assert code == EXIT_BAD_JOB and events[-1]["event"] == "error"
+    assert f"{protocol.CHECKPOINT_S_ENV}='soon' is not a number of seconds" in events[-1]["message"]
+    assert (tmp_path / protocol.RESULT_FILE).is_file()  # the finished run's result is still there
 
 
 @pytest.fixture
