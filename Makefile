@@ -76,7 +76,7 @@ test: $(VENV)/.installed $(VENV)/.cluster $(NUMPY2_VENV)/.installed players
 	$(MAKE) --no-print-directory -j2 --output-sync=target test-core test-blenders
 
 test-core: $(VENV)/.installed $(VENV)/.cluster $(NUMPY2_VENV)/.installed players
-	$(PY) -m pytest tests/modal_core tests/sds_backend -q --durations=15
+	$(PY) -m pytest tests/modal_core tests/sds_backend tests/test_waits.py -q --durations=15
 	$(NUMPY2_VENV)/bin/python -m pytest -q $(NUMPY2_TESTS)
 
 test-blenders: $(VENV)/.installed $(VENV)/.cluster players

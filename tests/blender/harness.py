@@ -19,6 +19,8 @@ import tomllib
 from pathlib import Path
 
 from sds_backend import protocol
+from tests import waits
+from tests.waits import STALL_S  # a job's wait, as a child's, fails after this long with nothing moved
 
 REPO = Path(__file__).resolve().parents[2]
 MANIFEST = tomllib.loads((REPO / "blender_manifest.toml").read_text())
@@ -60,13 +62,6 @@ def text_object(body: str = "K", font=None, name: str = "Text"):
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)
     return obj
-
-
-# The longest a job may go without a new event (or a change of state) before a wait gives up. The
-# backend's start (torch, then the model: about 20 s of CPU) is its longest silence, and the backend
-# runs at niceness 10: behind make test's other lane and a busy neighbour it got a tenth of a core
-# here (the start took over 3 minutes), so the bound leaves room for half that share again.
-STALL_S = 600.0
 
 
 def run_until(tasks, done, stall_s=STALL_S) -> list[float]:
@@ -159,10 +154,4 @@ def reset(tasks) -> None:
         children.append(tasks.SETUP.process.process)
     tasks.stop_all()
     for child in children:
-        try:
-            child.wait(timeout=STALL_S)
-        except subprocess.TimeoutExpired:
-            child.kill()
-            child.wait()
-            raise RuntimeError(f"pid {child.pid} ({' '.join(map(str, child.args[-2:]))}) ignored SIGTERM for "
-                               f"{STALL_S:.0f} s: killed")
+        waits.wait(child)  # one that ignores SIGTERM stalls: it is killed and the test fails, naming it

@@ -9,12 +9,12 @@ another's.
 import json
 import os
 import re
-import subprocess
 import sys
 import textwrap
 
 import pytest
 
+from tests import waits
 from tests.blender import harness
 
 CHILD = textwrap.dedent('''
@@ -130,8 +130,7 @@ OPERATORS = ("apply_preset", "apply_drive", "remove_drive", "bake_drive", "unbak
 
 def run_fresh(*args, script=CHILD):
     env = {**os.environ, "PYTHONPATH": str(harness.REPO)}
-    return subprocess.run([sys.executable, "-c", script, *args], env=env, cwd=harness.REPO,
-                          capture_output=True, text=True, timeout=600)
+    return waits.run([sys.executable, "-c", script, *args], env=env, cwd=harness.REPO, text=True)
 
 
 @pytest.mark.parametrize("damage", list(MESSAGES))

@@ -3,7 +3,6 @@ moves each part that K has too and nothing else (named in the report); a saved d
 through its JSON file and a fresh Blender process."""
 import json
 import os
-import subprocess
 import sys
 import textwrap
 
@@ -11,6 +10,7 @@ import numpy as np
 import pytest
 
 from modal_core.drive.record import loads
+from tests import waits
 from tests.blender import harness
 from tests.blender.test_drive import modal_letter, slider_values
 
@@ -115,8 +115,7 @@ def test_the_library_round_trips_a_drive_through_its_file_and_a_fresh_blender(bp
         bpy.ops.mkt.save_drive(name="../outside")
     # a fresh Blender, with the same user folder (where the library is), applies it to an R
     user = os.environ["BLENDER_USER_RESOURCES"]
-    run = subprocess.run([sys.executable, "-c", LIBRARY_READER, str(harness.REPO), user, "K flap"],
-                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    run = waits.run([sys.executable, "-c", LIBRARY_READER, str(harness.REPO), user, "K flap"], text=True, cwd=tmp_path)
     assert run.returncode == 0, run.stderr[-3000:]
     pasted = json.loads(run.stdout.strip().splitlines()[-1])
     saved = {name: mode["amplitudes"] for name, mode in record["modes"].items()}

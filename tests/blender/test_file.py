@@ -1,12 +1,12 @@
 """Save the .blend, open it in a fresh Blender process without the extension: everything is there."""
 import json
 import os
-import subprocess
 import sys
 import textwrap
 
 import numpy as np
 
+from tests import waits
 from tests.blender import harness
 
 FRAMES = (1, 11, 25, 40)
@@ -48,8 +48,8 @@ READER = textwrap.dedent("""
 def read_in_fresh_blender(path, tmp_path) -> dict:
     """What READER sees of the .blend at `path` in a fresh Blender process without the extension."""
     env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "fresh-user"), "PYTHONPATH": str(harness.REPO)}
-    run = subprocess.run([sys.executable, "-c", READER, str(path), json.dumps(FRAMES)], env=env, cwd=harness.REPO,
-                         capture_output=True, text=True, timeout=120)
+    run = waits.run([sys.executable, "-c", READER, str(path), json.dumps(FRAMES)], env=env, cwd=harness.REPO,
+                    text=True)
     assert run.returncode == 0, run.stderr[-3000:]
     return json.loads(run.stdout.strip().splitlines()[-1])
 

@@ -20,6 +20,7 @@ import torch
 
 from modal_core.geometry.outline import CanvasTransform
 from sds_backend import protocol
+from tests import waits
 from tests.blender import harness
 from tests.blender.harness import run_until
 from tests.blender.predict import evaluated_points
@@ -307,7 +308,7 @@ def test_disabling_the_extension_stops_its_backend(bpy, prefs, tasks, hold):
     run_until(tasks, lambda: job.step >= held)
     addon_utils.disable(harness.PACKAGE)
     try:
-        assert job.process.process.wait(timeout=harness.STALL_S) == 3  # cancelled by SIGTERM, after a checkpoint
+        assert waits.wait(job.process.process) == 3  # cancelled by SIGTERM, after a checkpoint
         assert (job.job_dir / protocol.CHECKPOINT_FILE).is_file() and tasks.JOBS == {}
         assert not bpy.app.timers.is_registered(tasks.tick)
     finally:

@@ -2,7 +2,6 @@
 save and reload, undo; the glyphs stand exactly where Blender laid the text out."""
 import json
 import os
-import subprocess
 import sys
 import textwrap
 
@@ -14,6 +13,7 @@ from modal_core.drive.timeline import slider_values as predicted_sliders
 from modal_core.geometry.outline import Outline
 from modal_core.modes.basis import compute_basis
 from modal_core.title import stagger_offsets
+from tests import waits
 from tests.blender import harness
 from tests.blender.predict import (control_points, displacements, drive_from_settings, evaluated_points, key_units,
                                    slider_tolerance)
@@ -278,8 +278,7 @@ def test_a_fresh_blender_plays_the_title_without_the_extension(bpy, extension, w
                           "parents": [bpy.data.objects[n].parent.name for n in glyphs]}))
     """)
     env = {**os.environ, "BLENDER_USER_RESOURCES": str(tmp_path / "fresh-user")}
-    run = subprocess.run([sys.executable, "-c", reader, str(path), json.dumps(frames)], env=env,
-                         capture_output=True, text=True, timeout=120)
+    run = waits.run([sys.executable, "-c", reader, str(path), json.dumps(frames)], env=env, text=True)
     assert run.returncode == 0, run.stderr[-3000:]
     got = json.loads(run.stdout.strip().splitlines()[-1])
     assert got["glyphs"] == sorted(g.name for g in made) and set(got["parents"]) == {"Text Modes"}

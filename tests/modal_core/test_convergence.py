@@ -1,7 +1,6 @@
 """The mesh-convergence figure the README gives (`python -m modal_core.tools.convergence`), checked
 against an independent solve: scikit-fem's P2 (quadratic) elements on the tool's finest mesh, whose
 softest eigenvalue has converged to a fraction of a percent."""
-import subprocess
 import sys
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from modal_core.geometry.outline import filled_region
 from modal_core.geometry.typefaces import default_font
 from modal_core.modes.fem import POISSON_RATIO, YOUNG_MODULUS
 from modal_core.tools.convergence import REFINEMENTS, letter_convergence
+from tests import waits
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,8 +55,7 @@ def test_the_extrapolated_eigenvalue_is_the_converged_one_and_the_shipped_mesh_i
 
 
 def test_the_tool_prints_the_figure_per_letter():
-    out = subprocess.run([sys.executable, "-m", "modal_core.tools.convergence", "--letters", "KS"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=600)
+    out = waits.run([sys.executable, "-m", "modal_core.tools.convergence", "--letters", "KS"], cwd=ROOT, text=True)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[1].startswith("K ") and lines[2].startswith("S ")

@@ -1,7 +1,6 @@
 """Motion metrics on synthetic clips with known answers, the clip table and its files, bad input."""
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from modal_core.drive.periodic import Drive, phase_groups
 from modal_core.metrics.clip import Clip, ClipError, load_clip
 from modal_core.metrics.motion import motion_metrics
 from modal_core.metrics.report import driven_clip, free_coefficients
+from tests import waits
 
 FRAMES = 16
 TIMES = np.arange(FRAMES) / FRAMES
@@ -316,8 +316,8 @@ def test_a_clip_that_loads_but_whose_fft_does_not_fit_is_refused_not_a_traceback
     ring = np.column_stack([np.cos(angle), np.sin(angle)]) * 100
     points = ring[None] * (1 + 0.05 * np.sin(2 * np.pi * np.arange(n_frames) / n_frames))[:, None, None]
     Clip(points, np.zeros(n_points, int)).save(tmp_path / "big.npz")
-    done = subprocess.run([sys.executable, "-c", UNDER_A_LIMIT, str(tmp_path / "big.npz"), str(points.nbytes)],
-                          capture_output=True, text=True, cwd=Path(__file__).parents[2], timeout=600)
+    done = waits.run([sys.executable, "-c", UNDER_A_LIMIT, str(tmp_path / "big.npz"), str(points.nbytes)],
+                     text=True, cwd=Path(__file__).parents[2])
     assert done.returncode == 2, done.stderr[-2000:]
     assert "Traceback" not in done.stderr
     assert re.search(r"error: measuring 200 frames of 40000 points needs about 1\.02 GB .* is free; measure "

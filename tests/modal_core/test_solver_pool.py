@@ -19,9 +19,9 @@ from modal_core.geometry.outline import Outline, filled_region
 from modal_core.geometry.typefaces import default_font
 from modal_core.title.solver_pool import SolverLost, SolverPool
 from modal_core.title.solving import GlyphSource, solve_glyph
+from tests.waits import STALL_S  # a wait fails only after this long with nothing changed
 
 REPO = Path(__file__).resolve().parents[2]
-STALL_S = 600  # a wait fails only after this long with nothing changed
 
 
 def source(letter: str) -> GlyphSource:

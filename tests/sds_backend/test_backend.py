@@ -16,6 +16,7 @@ from sds_backend import protocol
 from sds_backend.jobs import make_job
 from sds_backend.optimize import ModalOptimization
 from sds_backend.runner import EXIT_BAD_JOB, EXIT_CANCELLED, EXIT_DONE, load_checkpoint, run_job, target_frames
+from tests import waits
 
 ROOT = Path(__file__).resolve().parents[2]
 # 8 frames: every backend path at half the work per step of the model's 16
@@ -243,8 +244,8 @@ def test_out_of_gpu_memory_says_what_to_lower(tiny_pipeline, tmp_path, monkeypat
 
 
 def test_sds_benchmark_reports_time_and_memory():
-    out = subprocess.run([sys.executable, "-m", "sds_backend.bench", "sds", "--warmup", "0", "--repeats", "2",
-                          "--frames", "4", "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    out = waits.run([sys.executable, "-m", "sds_backend.bench", "sds", "--warmup", "0", "--repeats", "2",
+                     "--frames", "4", "--json"], cwd=ROOT, text=True)
     assert out.returncode == 0, out.stderr
     report = json.loads(out.stdout)
     assert report["median_s"] > 0 and report["peak_memory_gb"] > 0 and report["frames"] == 4

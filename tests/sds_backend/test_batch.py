@@ -21,6 +21,7 @@ from sds_backend.batch.execute import run_batch_job
 from sds_backend.batch.loopback import descendants, off_loopback, stay_on_loopback, tcp_sockets
 from sds_backend.batch.sheet import CELL, LABEL
 from sds_backend.batch.spec import BATCH_FILE, BATCH_VERSION, prepare_jobs, read_batch
+from tests import waits
 from tests.sds_backend.test_backend import ROOT
 from tests.sds_backend.test_faults import ENV, folder_bytes
 
@@ -58,8 +59,10 @@ def batch(*args, **popen) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
 
 
-def finish(proc: subprocess.Popen, timeout=600) -> tuple[int, str, str]:
-    out, err = proc.communicate(timeout=timeout)
+def finish(proc: subprocess.Popen, watch=()) -> tuple[int, str, str]:
+    """Its exit code and output, once it ends; a failure once it has stalled (`waits`): nothing
+    printed, no CPU time spent, nothing changed under `watch` (the folders its jobs write)."""
+    out, err = waits.communicate(proc, watch=watch)
     return proc.returncode, out, err
 
 
@@ -324,7 +327,7 @@ def remote_runs(ray_address, local_result, tmp_path_factory):
     err, code = proc.stderr.read(), proc.wait()
     stopped = (code, live + [protocol.parse_event(line) for line in out.splitlines()], err)
     state = (is_free(job_dir), Path(f"/proc/{runner}").exists(), (job_dir / protocol.RESULT_FILE).exists())
-    code, out, err = finish(remote(ray_address, "resume", job_dir), timeout=300)
+    code, out, err = finish(remote(ray_address, "resume", job_dir), watch=[job_dir])
     return job_dir, stopped, state, (code, [protocol.parse_event(line) for line in out.splitlines()], err)
 
 

@@ -20,6 +20,7 @@ from sds_backend import protocol
 from sds_backend.batch.loopback import descendants, off_loopback, tcp_sockets
 from sds_backend.batch.pools import HTTP2_SETTINGS
 from sds_backend.batch.spec import read_batch
+from tests import waits
 from tests.sds_backend.test_backend import ROOT
 from tests.sds_backend.test_batch import write_spec
 from tests.sds_backend.test_faults import ENV
@@ -83,7 +84,7 @@ def test_the_readmes_single_machine_cluster_works_as_written_on_loopback_only(ti
     watcher = threading.Thread(target=watch)
     watcher.start()
     try:
-        out, err = shell.communicate(timeout=900)
+        out, err = waits.communicate(shell)
     finally:
         watcher.join()
         left = [p for p, start in pids.items() if p != shell.pid and start is not None and started_at(p) == start]
@@ -138,6 +139,7 @@ def test_a_server_that_never_lets_ray_join_is_given_up_on_with_a_clear_message(s
                        capture_output=True)
     (job,) = read_batch(tmp_path / "out")
     said = f"the server at {silent_http2_server} answers but has not let this process join it as a Ray cluster in 5 s"
+    # a bound, not a wait: the hang this test is about (ray.init on a silent server) would hold the suite
     batch = subprocess.run([*command, "batch", "run", str(tmp_path / "out"), "--ray", silent_http2_server], cwd=ROOT,
                            env=env, capture_output=True, text=True, timeout=600)
     assert batch.returncode == 2 and said in batch.stderr
@@ -179,7 +181,7 @@ def test_a_lost_cluster_ends_the_batch_with_each_job_named_once(tiny_pipeline, t
             time.sleep(0.5)
             held = list((tmp_path / "out").glob("*/events.jsonl"))
         os.killpg(head.pid, signal.SIGKILL)
-        out, err = proc.communicate(timeout=600)
+        out, err = proc.communicate(timeout=600)  # a bound, not a wait: a batch hung on a dead cluster fails
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(head.pid, signal.SIGKILL)

@@ -8,6 +8,7 @@ import pytest
 from sds_backend import protocol
 from sds_backend.jobs import make_job
 from sds_backend.runner import EXIT_BAD_JOB, EXIT_CANCELLED, EXIT_DONE
+from tests import waits
 from tests.sds_backend.test_backend import held_run, run, tiny_settings
 
 STEPS, HOLD = 4, 2
@@ -15,7 +16,7 @@ FEW = {"steps": STEPS, "motion_only_steps": 2, "checkpoint_every": 1, "preview_e
 
 
 def finish(proc) -> tuple[int, list[dict]]:
-    out, _ = proc.communicate()
+    out, _ = waits.communicate(proc)
     return proc.returncode, [json.loads(line) for line in out.splitlines()]
 
 

@@ -21,6 +21,7 @@ from sds_backend.jobs import make_job
 from sds_backend.optimize import ModalOptimization
 from sds_backend.protocol import ProtocolError
 from sds_backend.runner import EXIT_BAD_JOB, load_checkpoint, run_job
+from tests import waits
 
 ROOT = Path(__file__).resolve().parents[2]
 NAN, INF = float("nan"), float("inf")
@@ -209,8 +210,8 @@ def test_any_json_value_in_any_field_gives_a_valid_job_or_an_error_naming_that_f
         assert names_the_field(str(exc), path), f"{field_name(path)} = {value!r}: {exc}"
 
 
-def cli(*args, timeout=120):
-    out = subprocess.run([sys.executable, "-m", "sds_backend", *args], cwd=ROOT, capture_output=True, timeout=timeout)
+def cli(*args):
+    out = waits.run([sys.executable, "-m", "sds_backend", *args], cwd=ROOT)
     return out.returncode, out.stdout.decode("utf-8", "replace"), out.stderr.decode("utf-8", "replace")
 
 
