@@ -54,8 +54,8 @@ def write_spec(path: Path, pipeline, steps=12, variants=VARIANTS, frames=FRAMES)
     return path
 
 
-def batch(*args, **popen) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "sds_backend", "batch", *map(str, args)], cwd=ROOT, env=ENV,
+def batch(*args, env=ENV, **popen) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "sds_backend", "batch", *map(str, args)], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
 
 
@@ -357,6 +357,26 @@ def test_remote_to_an_unreachable_address_fails_at_once_with_an_error_event(one_
     assert main(["remote", "--ray", f"127.0.0.1:{port}", "run", str(one_job / job.folder)]) == 2
     event = protocol.parse_event(capsys.readouterr().out)
     assert event["event"] == "error" and f"no Ray cluster answers at 127.0.0.1:{port}" in event["message"]
+
+
+def test_a_hang_up_stops_a_local_batch_at_the_step_it_is_at_and_it_resumes_from_there(tiny_pipeline, tmp_path):
+    """SIGHUP to `batch run` (its terminal or SSH session closed) while its job is held at step 4, one
+    past its periodic checkpoint at 3: the batch ends cancelled, the job checkpointed step 4 itself,
+    and running the batch again resumes it from step 4 to the end."""
+    spec = write_spec(tmp_path / "spec.toml", tiny_pipeline, steps=8, variants="")
+    spec.write_text(spec.read_text().replace(', "a jelly letter wobbling"', ""))
+    (job,) = new_batch(spec, tmp_path / "out")
+    job_dir = tmp_path / "out" / job.folder
+    proc = batch("run", tmp_path / "out", "--workers", 1, env={**ENV, protocol.HOLD_ENV: "4"})
+    wait_for_step(job_dir, 4, proc)
+    proc.send_signal(signal.SIGHUP)
+    code, _, stderr = finish(proc, watch=[job_dir])
+    assert code == 3 and "each resumable" in stderr, stderr
+    assert [(e["event"], e["step"]) for e in events(job_dir)][-1] == ("cancelled", 4)
+    code, _, stderr = finish(batch("run", tmp_path / "out", "--workers", 1), watch=[job_dir])
+    started = [e for e in events(job_dir) if e["event"] == "started"]
+    assert code == 0 and started[-1]["resumed"] and started[-1]["step"] == 4, stderr
+    assert protocol.read_result(job_dir, protocol.read_job(job_dir))["steps_done"] == 8
 
 
 # -- bad input ----------------------------------------------------------------------------------
