@@ -7,12 +7,14 @@ pool can take no more jobs (None while it can: a local pool always).
 from __future__ import annotations
 
 import concurrent.futures
+import json
 import os
 import queue
 import socket
 import threading
 from pathlib import Path
 
+from .. import protocol
 from .execute import RunnerLost, run_batch_job
 from .loopback import is_loopback, stay_on_loopback
 
@@ -35,8 +37,37 @@ class PoolError(RuntimeError):
 
 
 def lost_outcome(job_dir: Path, what: str) -> dict:
+    """A job the pool lost (its runner, its task, the cluster): `what` happened, where the job had
+    got to, and what running the batch again will do with it."""
     return {"folder": job_dir.name, "status": "failed", "resumed_from": None, "seconds": 0.0,
-            "message": f"{what}; run the batch again to resume it"}
+            "message": f"{what}; {where_it_stopped(job_dir)}"}
+
+
+def where_it_stopped(job_dir: Path) -> str:
+    """From the job's events (every run's, appended): not started, or its last step and the
+    checkpoint a re-run resumes from (a fresh run discards an earlier run's)."""
+    started, step, checkpoint = False, 0, None
+    try:
+        lines = (job_dir / protocol.EVENTS_FILE).read_text("utf-8", errors="replace").splitlines()
+    except OSError:
+        lines = []
+    for line in lines:
+        try:
+            event = json.loads(line)
+        except ValueError:  # a line torn by the runner's end
+            continue
+        kind = event.get("event") if isinstance(event, dict) else None
+        if kind == "started":
+            started, step, checkpoint = True, event.get("step"), event.get("step") if event.get("resumed") else None
+        elif kind == "step":
+            step = event.get("step")
+        elif kind in ("checkpoint", "cancelled"):
+            checkpoint = event.get("step")
+    if not started:
+        return "it had not started; run the batch again to start it"
+    if checkpoint is None or not (job_dir / protocol.CHECKPOINT_FILE).is_file():
+        return f"it was at step {step}, with no checkpoint to resume from; run the batch again to start it over"
+    return f"it was at step {step}; run the batch again to resume it from its checkpoint at step {checkpoint}"
 
 
 class LocalPool:
@@ -163,7 +194,7 @@ class RayPool:
         ready, _ = self.ray.wait(list(self.pending), num_returns=len(self.pending), timeout=timeout)
         if not ready and not self._cluster_answers():
             # Ray itself would end this process a minute later, with no word on the jobs
-            self.lost = f"the Ray cluster at {self.address} stopped answering before this job finished (or started)"
+            self.lost = f"the Ray cluster at {self.address} stopped answering"
             lost = [lost_outcome(job_dir, self.lost) for job_dir in self.pending.values()]
             self.pending.clear()
             return lost

@@ -152,8 +152,8 @@ def test_a_server_that_never_lets_ray_join_is_given_up_on_with_a_clear_message(s
 def test_a_lost_cluster_ends_the_batch_with_each_job_named_once(tiny_pipeline, tmp_path):
     """The head (a `ray start --block` in a session of its own) SIGKILLed, daemons and all, while the
     first of three one-at-a-time jobs is held at step 4: the batch reports every job once, as not
-    finished for the cluster's loss (no retries it never made, no metrics it never wrote), at once
-    rather than when Ray ends the driver a minute later."""
+    finished for the cluster's loss (no retries it never made, no metrics it never wrote), with
+    where each had got to, at once rather than when Ray ends the driver a minute later."""
     spec = write_spec(tmp_path / "spec.toml", tiny_pipeline, variants="")
     spec.write_text(spec.read_text().replace('characters = "K"', 'characters = "KA"'))
     home = Path(tempfile.mkdtemp(prefix="ray-"))
@@ -191,5 +191,10 @@ def test_a_lost_cluster_ends_the_batch_with_each_job_named_once(tiny_pipeline, t
     assert proc.returncode == 1, err
     for job in jobs:
         assert err.count(f"failed: {job.folder}: the Ray cluster at 127.0.0.1:{port} stopped answering") == 1, err
+    # the held job says where it was and where a re-run resumes; the three behind it that they never started
+    said = [line for line in err.splitlines() if line.startswith("failed: ")]
+    assert sum(line.endswith("it was at step 4; run the batch again to resume it from its checkpoint at step 3")
+               for line in said) == 1, said
+    assert sum(line.endswith("it had not started; run the batch again to start it") for line in said) == 3, said
     assert "time(s)" not in err and "metrics.md" not in err
     assert f"0/{len(jobs)} done, {len(jobs)} failed; no contact sheet or metrics (no job finished)" in err

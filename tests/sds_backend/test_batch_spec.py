@@ -315,3 +315,29 @@ def test_a_rerun_reads_no_result_the_ledger_saw_finished_and_reads_any_result_ch
     with open(out / "done.jsonl", "a") as ledger:
         ledger.write('{"folder": "torn')  # a torn last line costs nothing but itself
     assert rerun() == ([jobs[3].name, jobs[7].name], [jobs[7].name])
+
+
+def test_a_lost_job_is_reported_where_its_events_say_it_stopped(tmp_path):
+    """What a lost job's line says a re-run will do, from the events every run appended: a fresh run
+    discards an earlier run's checkpoint; a resumed one starts from its own; a torn last line is
+    passed over."""
+    from sds_backend.batch.pools import where_it_stopped
+
+    def said(*events, checkpoint=True, torn=False):
+        job_dir = tmp_path / str(len(list(tmp_path.iterdir())))
+        job_dir.mkdir()
+        lines = [json.dumps(dict(zip(("event", "step", "resumed"), e))) for e in events]
+        (job_dir / protocol.EVENTS_FILE).write_text("\n".join(lines) + ('\n{"event": "st' if torn else ""))
+        if checkpoint:
+            (job_dir / protocol.CHECKPOINT_FILE).write_bytes(b"its state")
+        return where_it_stopped(job_dir)
+
+    assert said(checkpoint=False) == "it had not started; run the batch again to start it"
+    ran = [("started", 0, False), ("step", 1), ("step", 2), ("step", 3), ("checkpoint", 3), ("step", 4)]
+    assert said(*ran, torn=True) == "it was at step 4; run the batch again to resume it from its checkpoint at step 3"
+    assert said(*ran, ("started", 0, False), ("step", 1)) == \
+        "it was at step 1, with no checkpoint to resume from; run the batch again to start it over"
+    assert said(*ran, ("cancelled", 4), ("started", 4, True), ("step", 5)) == \
+        "it was at step 5; run the batch again to resume it from its checkpoint at step 4"
+    assert said(*ran, checkpoint=False) == \
+        "it was at step 4, with no checkpoint to resume from; run the batch again to start it over"
