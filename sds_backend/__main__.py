@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import unicodedata
 from pathlib import Path
 
 from .device import MPS_FALLBACK_ENV
@@ -16,6 +17,11 @@ os.environ.setdefault(MPS_FALLBACK_ENV, "1")
 
 from . import batch, protocol  # noqa: E402
 from .batch import remote  # noqa: E402
+
+
+def composed(text: str) -> str:
+    """A letter as typed, composed (NFC): an e and a combining acute is é, one letter, as Blender takes it."""
+    return unicodedata.normalize("NFC", text)
 
 
 def main(argv=None) -> int:
@@ -29,7 +35,7 @@ def main(argv=None) -> int:
     title.add_argument("job_dirs", nargs="+")
     new = sub.add_parser("new", help="make a job folder from a font's letter")
     new.add_argument("job_dir")
-    new.add_argument("--letter", required=True)
+    new.add_argument("--letter", required=True, type=composed)
     new.add_argument("--caption", required=True)
     new.add_argument("--font", default=None)
     new.add_argument("--settings", default="{}", help="JSON object of settings to override")

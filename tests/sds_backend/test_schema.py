@@ -347,3 +347,10 @@ def test_a_read_only_job_folder_is_refused_before_the_model_loads(job, tmp_path)
     event = json.loads(out.getvalue().splitlines()[-1])
     assert code == EXIT_BAD_JOB and event["event"] == "error" and "is not writable" in event["message"], event
     assert "/nowhere" not in event["message"]
+
+
+def test_cli_new_takes_a_decomposed_letter_as_the_one_blender_takes(tmp_path):
+    """e + a combining acute, as some keyboards and files give é: one letter, composed (NFC)."""
+    code, out, err = cli("new", str(tmp_path / "job"), "--letter", "e\u0301", "--caption", "a bird")
+    assert code == 0, err
+    assert protocol.read_job(tmp_path / "job")["letter"] == "\u00e9"
