@@ -11,6 +11,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -97,13 +98,31 @@ def ray_head():
             shutil.rmtree(temp, ignore_errors=True)
 
 
+@pytest.fixture
+def sockets_seen():
+    """Every TCP socket held while the test runs by this process's descendants (the head's daemons
+    and workers, the clients Blender starts, their runners), sampled every 0.2 s."""
+    seen, stop = {}, threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            seen.update({s[:3]: s for s in tcp_sockets(descendants(os.getpid()))})
+            stop.wait(0.2)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    yield seen
+    stop.set()
+    sampler.join()
+
+
 def learned(job_dir) -> dict:
     result = json.loads((Path(job_dir) / protocol.RESULT_FILE).read_text())
     return {k: result[k] for k in ("amplitudes", "phases", "base_outline", "frames", "steps_done")}
 
 
 def test_animate_from_prompt_on_a_ray_cluster_applies_what_a_local_run_does(bpy, prefs, tasks, ray_head,
-                                                                            monkeypatch):
+                                                                            monkeypatch, sockets_seen):
     monkeypatch.setenv("OMP_NUM_THREADS", "1")  # as a Ray task's runner: the same sums, bit for bit
     here = modal_letter(bpy)
     assert bpy.ops.mkt.animate_from_prompt(caption=CAPTION, steps=STEPS, seed=3) == {'FINISHED'}
@@ -122,6 +141,9 @@ def test_animate_from_prompt_on_a_ray_cluster_applies_what_a_local_run_does(bpy,
     assert job.step == STEPS and job.checkpoint_step is not None  # the runner's events reached Blender
     relayed = (job.job_dir / RELAY_FILE).read_text().splitlines()
     assert relayed == (job.job_dir / protocol.EVENTS_FILE).read_text().splitlines()
+    # the client Blender started talked to the cluster, and it and every Ray socket stayed on 127.0.0.1
+    assert any(f"pid={job.process.process.pid}," in s[3] for s in sockets_seen.values()), sockets_seen
+    assert off_loopback(sockets_seen.values()) == []
 
     assert learned(job.job_dir) == learned(local.job_dir)
     assert_plays_the_backends_frames(bpy, there, job.job_dir)
