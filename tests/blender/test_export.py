@@ -344,7 +344,8 @@ def test_a_loop_too_long_to_export_is_refused_at_once(bpy, tmp_path):
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 64, 48
     assert bpy.ops.mkt.setup_render() == {'FINISHED'}
-    for op, name in ((bpy.ops.mkt.export_lottie, "k.json"), (bpy.ops.mkt.export_tgs, "k.tgs"),
+    for op, name in ((bpy.ops.mkt.export_lottie, "k.json"), (bpy.ops.mkt.export_dotlottie, "k.lottie"),
+                     (bpy.ops.mkt.export_tgs, "k.tgs"), (bpy.ops.mkt.export_svg, "k.svg"),
                      (bpy.ops.mkt.export_video, "k.mp4")):
         with pytest.raises(RuntimeError, match="100000 frames long; an export plays at most 4800"):
             op(filepath=str(tmp_path / name))
