@@ -39,7 +39,11 @@ def files_state(folders) -> tuple:
     """Each file under `folders` with its size and modification time: what a writer changes."""
     state = []
     for folder in map(Path, folders):
-        for path in folder.rglob("*") if folder.is_dir() else ():
+        try:
+            paths = list(folder.rglob("*"))
+        except OSError:  # a folder removed while we walked it: a change, seen at the next look
+            paths = []
+        for path in paths:
             try:
                 stat = path.stat()
             except OSError:  # removed while we looked
