@@ -153,5 +153,10 @@ def reset(tasks) -> None:
     if tasks.SETUP is not None:
         children.append(tasks.SETUP.process.process)
     tasks.stop_all()
+    # a real child that ignores SIGTERM stalls: it is killed and the test fails, naming it; a test's
+    # stand-in for one (test_prompt_title.Scripted) has ended once its test says so
     for child in children:
-        waits.wait(child)  # one that ignores SIGTERM stalls: it is killed and the test fails, naming it
+        if isinstance(child, subprocess.Popen):
+            waits.wait(child)
+        else:
+            child.wait()
